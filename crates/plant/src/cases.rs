@@ -1,0 +1,103 @@
+//! The paper's experiments (section 5) as simulations on the nominal plant:
+//! case 1 (1200 r/min; 12, 10, 8, 5 mm), case 2 (120 r/min, 12 mm), case 3
+//! (1200 r/min, maximum lift changing between cycles) and case 4 (engine speed
+//! changing between 1200 and 120 r/min), each with BIF, noBIF and PID.
+
+use serde::Serialize;
+
+use crate::control::{AnyController, ControllerKind};
+use crate::error::Result;
+use crate::metrics::CycleMetrics;
+use crate::params::Params;
+use crate::reference::{CycleSpec, LiftSchedule};
+use crate::sim::{ClosedLoop, SimConfig};
+
+/// The controllers the paper compares.
+pub const PAPER_CONTROLLERS: [ControllerKind; 3] = [ControllerKind::Bif, ControllerKind::NoBif, ControllerKind::Pid];
+
+/// Cycles run before measuring, so the delay compensation has one cycle to measure.
+pub const SETTLING_CYCLES: usize = 1;
+
+/// One experiment: a cycle schedule whose first cycles settle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    /// "case1" .. "case4".
+    pub name: &'static str,
+    /// Every cycle in order, settling cycles first.
+    pub cycles: Vec<CycleSpec>,
+}
+
+fn repeat(spec: CycleSpec, n: usize) -> impl Iterator<Item = CycleSpec> {
+    std::iter::repeat_n(spec, n)
+}
+
+impl Case {
+    /// Steady operation: a settling cycle and `measured` cycles.
+    pub fn steady(name: &'static str, rpm: f64, lift_mm: f64, measured: usize) -> Self {
+        Self { name, cycles: repeat(CycleSpec::paper(rpm, lift_mm * 1e-3), SETTLING_CYCLES + measured).collect() }
+    }
+
+    /// Blocks of `per_block` cycles at each (rpm, lift mm), after settling on the first.
+    pub fn transient(name: &'static str, blocks: &[(f64, f64)], per_block: usize) -> Self {
+        let spec = |&(rpm, lift_mm): &(f64, f64)| CycleSpec::paper(rpm, lift_mm * 1e-3);
+        let settle = repeat(spec(&blocks[0]), SETTLING_CYCLES);
+        Self { name, cycles: settle.chain(blocks.iter().flat_map(|b| repeat(spec(b), per_block))).collect() }
+    }
+
+    /// The paper's cases as run by `examples/paper_cases.rs`.
+    pub fn paper_cases() -> Vec<Case> {
+        let mut cases: Vec<Case> = [12.0, 10.0, 8.0, 5.0].iter().map(|&lift| Case::steady("case1", 1200.0, lift, 5)).collect();
+        cases.push(Case::steady("case2", 120.0, 12.0, 5));
+        cases.push(Case::transient("case3", &[(1200.0, 12.0), (1200.0, 8.0), (1200.0, 10.0), (1200.0, 5.0), (1200.0, 12.0)], 3));
+        cases.push(Case::transient("case4", &[(1200.0, 12.0), (120.0, 12.0), (1200.0, 12.0)], 3));
+        cases
+    }
+
+    /// Runs the case with `kind` on the nominal plant (true = nominal
+    /// parameters) and returns the measured cycles (settling cycles dropped).
+    pub fn run(&self, kind: ControllerKind, params: &Params, config: SimConfig) -> Result<Vec<CycleMetrics>> {
+        let schedule = LiftSchedule::new(self.cycles.clone())?;
+        let controller = AnyController::paper(kind, *params)?;
+        let mut sim = ClosedLoop::new(*params, controller, schedule, config)?;
+        let cycles = sim.run_cycles(self.cycles.len() as u64, None)?;
+        Ok(cycles.into_iter().skip(SETTLING_CYCLES).collect())
+    }
+}
+
+/// One row of the paper-case table (exactly the keys `paper_cases --json` prints).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaseRow {
+    pub case: &'static str,
+    pub rpm: f64,
+    pub lift_mm: f64,
+    pub controller: &'static str,
+    pub max_abs_error_mm: f64,
+    pub rms_error_mm: f64,
+    pub overshoot_mm: f64,
+    pub seating_velocity_m_s: f64,
+    pub delay_deg: Option<f64>,
+}
+
+impl CaseRow {
+    /// Aggregates measured cycles: worst max error, overshoot and seating
+    /// velocity; time-weighted RMS; mean delay; rpm and lift of the last cycle.
+    pub fn from_cycles(case: &'static str, kind: ControllerKind, cycles: &[CycleMetrics]) -> Self {
+        let last = cycles.last().copied();
+        let fold_max = |f: fn(&CycleMetrics) -> f64| cycles.iter().map(f).fold(0.0, f64::max);
+        let weight = |c: &CycleMetrics| 1.0 / c.rpm; // cycle duration is proportional to 1/rpm
+        let total_weight: f64 = cycles.iter().map(weight).sum();
+        let mean_square = cycles.iter().map(|c| c.rms_error * c.rms_error * weight(c)).sum::<f64>() / total_weight;
+        let delays: Vec<f64> = cycles.iter().filter_map(|c| c.delay_deg).collect();
+        Self {
+            case,
+            rpm: last.map_or(f64::NAN, |c| c.rpm),
+            lift_mm: last.map_or(f64::NAN, |c| c.max_lift * 1e3),
+            controller: kind.name(),
+            max_abs_error_mm: fold_max(|c| c.max_abs_error) * 1e3,
+            rms_error_mm: mean_square.sqrt() * 1e3,
+            overshoot_mm: fold_max(|c| c.overshoot) * 1e3,
+            seating_velocity_m_s: fold_max(|c| c.seating_velocity),
+            delay_deg: (!delays.is_empty()).then(|| delays.iter().sum::<f64>() / delays.len() as f64),
+        }
+    }
+}

@@ -1,0 +1,287 @@
+//! The backstepping controller of section 4: phase-delay compensation by
+//! reference transformation (eqs. 18-20), virtual pressure law alpha_2
+//! (eqs. 24-36), valve opening x_v = x_va + x_vc + x_vs1 + x_vs2 (eqs. 41-51)
+//! with the integral flow error e_f (eqs. 44-46), and the smooth dead-zone
+//! inverse (eqs. 52-54). With the integral-flow term it is "BIF" (Table 3
+//! gains); without it "noBIF" (Table 4 gains).
+//!
+//! The controller computes on its *nominal* parameters, which may differ from
+//! the plant's true ones, and reads only sensor values.
+
+use serde::{Deserialize, Serialize};
+
+use super::observer::{Observer, ObserverGains};
+use super::Controller;
+use crate::metrics::HalfLiftCrossings;
+use crate::params::Params;
+use crate::plant::{bristle_rate, friction_force, orifice, spring_force, spring_stiffness};
+use crate::reference::{CycleAt, LiftSchedule};
+use crate::sensors::Readings;
+use crate::valve::{dead_band, dead_zone_inverse, opening_range};
+
+/// Pa per MPa: Tables 3-4 read with pressures in MPa.
+const PA_PER_MPA: f64 = 1e6;
+/// m^3 per cm^3: the integral flow error e_f is counted in cm^3.
+const M3_PER_CM3: f64 = 1e-6;
+
+/// Gains of the backstepping controller, in the unit convention that makes
+/// the paper's Tables 3-4 usable: SI lengths and velocities, pressures in MPa
+/// inside the controller, valve openings in the normalized units of eq. (13),
+/// and e_f in cm^3 (the whole 12 mm stroke displaces A_C * 12 mm = 1.08 cm^3,
+/// so k_vc = 1 turns one stroke's worth of missing flow into about one unit of
+/// extra opening).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BacksteppingGains {
+    /// k_1 \[1/s\], lift error to velocity, eq. (26).
+    pub k1: f64,
+    /// k_2s1 \[MPa/(m/s)\], velocity error to pressure, eq. (31).
+    pub k2s1: f64,
+    /// k_2s2 \[MPa/(m/s)\], robust term alpha_2s2 = -k_2s2 z_2, eq. (35).
+    pub k2s2: f64,
+    /// k_vs1 \[opening units/MPa\], pressure error to opening, eq. (43).
+    pub kvs1: f64,
+    /// k_vs2 \[opening units/MPa\], robust term x_vs2 = -k_vs2 z_3, eq. (50).
+    pub kvs2: f64,
+    /// k_vc \[opening units/cm^3\], integral flow error feedback, eq. (44).
+    pub kvc: f64,
+    /// Added to the measured delay tau of eqs. (18)-(20) \[deg CA\].
+    pub delay_offset_deg: f64,
+}
+
+impl BacksteppingGains {
+    /// Paper Table 3 (BIF).
+    pub const TABLE3: Self = Self { k1: 100.0, k2s1: 50.0, k2s2: 50.0, kvs1: 10.0, kvs2: 10.0, kvc: 1.0, delay_offset_deg: 0.0 };
+    /// Paper Table 4 (noBIF; k_vc unused).
+    pub const TABLE4: Self = Self { k1: 300.0, k2s1: 100.0, k2s2: 100.0, kvs1: 20.0, kvs2: 20.0, kvc: 0.0, delay_offset_deg: 0.0 };
+
+    pub fn validate(&self) -> crate::Result<()> {
+        let gains = [
+            ("k1", self.k1),
+            ("k2s1", self.k2s1),
+            ("k2s2", self.k2s2),
+            ("kvs1", self.kvs1),
+            ("kvs2", self.kvs2),
+            ("kvc", self.kvc),
+        ];
+        for (name, value) in gains {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(crate::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
+            }
+        }
+        crate::error::require_finite("delay_offset_deg", self.delay_offset_deg).map(|_| ())
+    }
+}
+
+impl Default for BacksteppingGains {
+    fn default() -> Self {
+        Self::TABLE3
+    }
+}
+
+/// Settings of the backstepping controller beyond its gains.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BacksteppingConfig {
+    pub gains: BacksteppingGains,
+    pub observer: ObserverGains,
+    /// With the integral flow term x_vc (BIF) or without it (noBIF).
+    pub integral_flow: bool,
+    /// Measure the delay tau on each cycle and shift the next cycle's
+    /// reference by it (eqs. 18-20).
+    pub adapt_delay: bool,
+    /// Bound on the measured tau \[deg CA\].
+    pub max_delay_deg: f64,
+    /// While the valve is seated and the tuned reference is at rest, the
+    /// pressure demand is lowered by this much \[Pa\] so the spring preload
+    /// holds the valve on its seat instead of balancing it there. Assumed: 0.5 MPa.
+    pub seat_hold_margin: f64,
+}
+
+impl BacksteppingConfig {
+    pub fn bif() -> Self {
+        Self {
+            gains: BacksteppingGains::TABLE3,
+            observer: ObserverGains::default(),
+            integral_flow: true,
+            adapt_delay: true,
+            max_delay_deg: 60.0,
+            seat_hold_margin: 0.5e6,
+        }
+    }
+
+    pub fn nobif() -> Self {
+        Self { gains: BacksteppingGains::TABLE4, integral_flow: false, ..Self::bif() }
+    }
+}
+
+impl Default for BacksteppingConfig {
+    fn default() -> Self {
+        Self::bif()
+    }
+}
+
+/// Lift within this of the seat counts as seated for the hold margin \[m\].
+const SEATED_LIFT: f64 = 1e-5;
+
+/// The backstepping controller and its internal state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Backstepping {
+    pub config: BacksteppingConfig,
+    nominal: Params,
+    dt: f64,
+    observer: Observer,
+    /// Integral flow error e_f \[cm^3\], eq. (45), reset every cycle.
+    integral_flow_error: f64,
+    previous_command: f64,
+    /// Delay tau measured on the previous cycles \[deg CA\].
+    measured_delay_deg: f64,
+    cycle: Option<CycleAt>,
+    crossings: HalfLiftCrossings,
+}
+
+impl Backstepping {
+    pub fn new(config: BacksteppingConfig, nominal: Params) -> crate::Result<Self> {
+        nominal.validate()?;
+        config.gains.validate()?;
+        Ok(Self {
+            config,
+            dt: nominal.control_period(),
+            observer: Observer::new(config.observer, &nominal),
+            nominal,
+            integral_flow_error: 0.0,
+            previous_command: 0.0,
+            measured_delay_deg: 0.0,
+            cycle: None,
+            crossings: HalfLiftCrossings::new(0.0),
+        })
+    }
+
+    pub fn gains(&self) -> &BacksteppingGains {
+        &self.config.gains
+    }
+
+    /// Replaces the gains between ticks (for gain scheduling).
+    pub fn set_gains(&mut self, gains: BacksteppingGains) -> crate::Result<()> {
+        gains.validate()?;
+        self.config.gains = gains;
+        Ok(())
+    }
+
+    pub fn nominal(&self) -> &Params {
+        &self.nominal
+    }
+
+    pub fn observer(&self) -> &Observer {
+        &self.observer
+    }
+
+    /// The delay compensation angle in use: measured tau plus the offset \[deg CA\].
+    pub fn delay_deg(&self) -> f64 {
+        self.measured_delay_deg + self.config.gains.delay_offset_deg
+    }
+
+    pub fn integral_flow_error(&self) -> f64 {
+        self.integral_flow_error
+    }
+
+    /// End of an engine cycle: update tau from the lift just recorded against
+    /// x_1d, and reset e_f (paper, after eq. 46).
+    fn finish_cycle(&mut self, finished: &CycleAt) {
+        if self.config.adapt_delay {
+            if let (Some(open), Some(close)) = self.crossings.delays_deg(finished) {
+                self.measured_delay_deg = (self.measured_delay_deg + 0.5 * (open + close)).clamp(0.0, self.config.max_delay_deg);
+            }
+        }
+        self.integral_flow_error = 0.0;
+    }
+}
+
+impl Controller for Backstepping {
+    fn reset(&mut self) {
+        self.observer = Observer::new(self.config.observer, &self.nominal);
+        self.integral_flow_error = 0.0;
+        self.previous_command = 0.0;
+        self.measured_delay_deg = 0.0;
+        self.cycle = None;
+        self.crossings = HalfLiftCrossings::new(0.0);
+    }
+
+    fn command(&mut self, t: f64, r: &Readings, schedule: &LiftSchedule) -> f64 {
+        let p = self.nominal;
+        let g = self.config.gains;
+        let cycle = schedule.cycle_at(t);
+        if self.cycle.map(|c| c.index) != Some(cycle.index) {
+            if let Some(finished) = self.cycle {
+                self.finish_cycle(&finished);
+            }
+            self.cycle = Some(cycle);
+            self.crossings = HalfLiftCrossings::new(cycle.spec.max_lift);
+        }
+        self.crossings.observe(t, r.lift);
+        let opening = dead_band(r.spool, &p);
+        self.observer.update(r, opening, &p, self.dt);
+        let obs = self.observer;
+        let v = obs.velocity;
+        let a = obs.acceleration;
+
+        // Tuned reference x_1d' (eqs. 18-20); the feedback tracks it (PHYSICS-NOTES).
+        let x1d = schedule.sample_advanced(t, self.delay_deg());
+
+        // Step 1, eqs. (24)-(36).
+        let k1 = g.k1;
+        let k2 = (g.k2s1 + g.k2s2) * PA_PER_MPA;
+        let z1 = r.lift - x1d.lift;
+        let z1_rate = v - x1d.velocity;
+        let z2 = z1_rate + k1 * z1; // z_2 = x2^ - x_2eq, x_2eq = x1d'' - k1 z1
+        let z_rate = bristle_rate(v, obs.bristle, &p);
+        let friction = friction_force(r.lift, v, obs.bristle, z_rate, &p);
+        // Forces other than P_C A_C (eq. 30's bracket; m g kept from eq. 1).
+        let other = r.p_b * p.a_b - r.p_d * p.a_d + p.m * p.gravity - friction - spring_force(r.lift, &p);
+        let mut alpha2 = (p.m * (x1d.acceleration - k1 * z1_rate) - other) / p.a_c - k2 * z2;
+        let resting = x1d.lift == 0.0 && x1d.velocity == 0.0 && obs.lift <= SEATED_LIFT;
+        if resting {
+            alpha2 -= self.config.seat_hold_margin;
+        }
+
+        // Computable part of d alpha_2 / dt, eq. (39): chain rule through the
+        // reference, the model of eq. (22) for dP_B/dt, dP_D/dt, and x2^' = a^.
+        // The friction derivative keeps the bristle and viscous terms.
+        let p_b_rate = p.beta_e / p.v_b * (p.c_db * p.a_vb * orifice(p.p_l - r.p_b, &p) + p.c_lb * (r.p_c - r.p_b) - p.a_b * v);
+        let p_d_rate = p.beta_e / p.v_d * (p.c_dd * p.a_vd * orifice(p.p_l - r.p_d, &p) + p.c_ld * (r.p_c - r.p_d) + p.a_d * v);
+        let mu = if v >= 0.0 { p.mu_d_pos } else { p.mu_d_neg };
+        let delta = (r.lift / (4.0 * p.x_max)).exp();
+        let friction_rate = mu * delta * (p.sigma0 * z_rate + p.sigma2 * a) + friction * v / (4.0 * p.x_max);
+        let other_rate = p_b_rate * p.a_b - p_d_rate * p.a_d - friction_rate - spring_stiffness(r.lift, &p) * v;
+        let z1_accel = a - x1d.acceleration;
+        let alpha2_rate = (p.m * (x1d.jerk - k1 * z1_accel) - other_rate) / p.a_c - k2 * (z1_accel + k1 * z1_rate);
+
+        // Step 2, eqs. (41)-(51).
+        let z3 = r.p_c - alpha2;
+        let flow_needed = p.v_c / p.beta_e * (alpha2_rate - obs.matched_disturbance)
+            + p.c_lb * (r.p_c - r.p_b)
+            + p.c_ld * (r.p_c - r.p_d)
+            + p.a_c * v;
+        let drop = if flow_needed >= 0.0 { p.p_h - r.p_c } else { r.p_c - p.p_l };
+        let flow_per_opening = p.c_dc * p.omega * orifice(drop.max(p.laminar_dp), &p);
+        let x_va = flow_needed / flow_per_opening;
+        let x_vs = -(g.kvs1 + g.kvs2) / PA_PER_MPA * z3;
+        let x_vc = if self.config.integral_flow { -g.kvc * self.integral_flow_error } else { 0.0 };
+        let (lo, hi) = opening_range(&p);
+        let x_v = (x_va + x_vs + x_vc).clamp(lo, hi);
+
+        // Step 3, eqs. (52)-(54).
+        let u = dead_zone_inverse(x_v, &p).clamp(-p.spool_limit, p.spool_limit);
+
+        if self.config.integral_flow {
+            // Eqs. (45)-(46): z_4 = x_v - x_vd, the measured real opening
+            // against the opening the last command asked for (eqs. 12-13).
+            let z4 = opening - dead_band(self.previous_command, &p);
+            let pc = r.p_c.clamp(p.p_l, p.p_h);
+            let roots = (2.0 / p.rho * (p.p_h - pc)).sqrt() + (2.0 / p.rho * (pc - p.p_l)).sqrt();
+            self.integral_flow_error += self.dt * p.c_dc * p.omega * z4 * roots / M3_PER_CM3;
+        }
+        self.previous_command = u;
+        u
+    }
+}

@@ -1,0 +1,90 @@
+//! The paper's PID comparison controller (section 5): K_P = 500, K_I = 0.5,
+//! K_D = 0.1 on the lift error against the untuned reference x_1d, with the
+//! same dead-zone inverse, conditional-integration anti-windup and output
+//! saturation as the backstepping controller.
+
+use serde::{Deserialize, Serialize};
+
+use super::Controller;
+use crate::params::Params;
+use crate::reference::LiftSchedule;
+use crate::sensors::Readings;
+use crate::valve::{dead_zone_inverse, opening_range};
+
+/// PID gains. Units: the error e = x_1d - y in metres, the output is the
+/// desired real valve opening in normalized units (before the dead-zone
+/// inverse), so K_P is in units/m, K_I in units/(m s), K_D in units s/m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidGains {
+    /// K_P \[units/m\], paper: 500.
+    pub kp: f64,
+    /// K_I \[units/(m s)\], paper: 0.5.
+    pub ki: f64,
+    /// K_D \[units s/m\], paper: 0.1.
+    pub kd: f64,
+    /// Time constant of the first-order filter on the derivative \[s\];
+    /// assumed 0.2 ms (10 samples), the paper gives none.
+    pub derivative_filter: f64,
+}
+
+impl Default for PidGains {
+    fn default() -> Self {
+        Self { kp: 500.0, ki: 0.5, kd: 0.1, derivative_filter: 2e-4 }
+    }
+}
+
+impl PidGains {
+    pub fn validate(&self) -> crate::Result<()> {
+        for (name, value) in [("kp", self.kp), ("ki", self.ki), ("kd", self.kd), ("derivative_filter", self.derivative_filter)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(crate::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pid {
+    pub gains: PidGains,
+    nominal: Params,
+    dt: f64,
+    integral: f64,
+    derivative: f64,
+    previous_error: Option<f64>,
+}
+
+impl Pid {
+    pub fn new(gains: PidGains, nominal: Params) -> crate::Result<Self> {
+        nominal.validate()?;
+        gains.validate()?;
+        Ok(Self { gains, dt: nominal.control_period(), nominal, integral: 0.0, derivative: 0.0, previous_error: None })
+    }
+}
+
+impl Controller for Pid {
+    fn reset(&mut self) {
+        self.integral = 0.0;
+        self.derivative = 0.0;
+        self.previous_error = None;
+    }
+
+    fn command(&mut self, t: f64, r: &Readings, schedule: &LiftSchedule) -> f64 {
+        let g = self.gains;
+        let error = schedule.sample(t).lift - r.lift;
+        if let Some(previous) = self.previous_error {
+            let raw = (error - previous) / self.dt;
+            self.derivative += self.dt / (g.derivative_filter + self.dt) * (raw - self.derivative);
+        }
+        self.previous_error = Some(error);
+        let (lo, hi) = opening_range(&self.nominal);
+        let unsaturated = g.kp * error + g.ki * self.integral + g.kd * self.derivative;
+        let x_v = unsaturated.clamp(lo, hi);
+        // Integrate only while the output is not pushed further into saturation.
+        if x_v == unsaturated || (unsaturated > hi) != (error > 0.0) {
+            self.integral += error * self.dt;
+        }
+        dead_zone_inverse(x_v, &self.nominal).clamp(-self.nominal.spool_limit, self.nominal.spool_limit)
+    }
+}

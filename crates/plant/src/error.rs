@@ -1,0 +1,54 @@
+//! Typed errors of the plant crate. Every variant names what was wrong, so the
+//! binding layer can map each one to a precise Python exception.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum Error {
+    /// A parameter is outside its physically meaningful range.
+    #[error("invalid parameter `{field}` = {value}: must be {allowed}")]
+    InvalidParameter {
+        field: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    /// Parameters are individually valid but inconsistent with each other.
+    #[error("inconsistent parameters {fields}: {reason}")]
+    InconsistentParameters {
+        fields: &'static str,
+        reason: String,
+    },
+    /// A run-time input (command, reference, schedule entry, option) is invalid.
+    #[error("invalid input `{name}` = {value}: must be {allowed}")]
+    InvalidInput {
+        name: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    /// A parameter file could not be read, parsed or written.
+    #[error("parameter file `{path}`: {message}")]
+    ParameterFile { path: String, message: String },
+    /// The simulation produced a non-finite state.
+    #[error("numerical failure at tick {tick} (t = {time:.6} s): {state}")]
+    NumericalFailure {
+        tick: u64,
+        time: f64,
+        state: String,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Rejects a non-finite run-time input with the input's name.
+pub(crate) fn require_finite(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::InvalidInput {
+            name,
+            value,
+            allowed: "finite",
+        })
+    }
+}

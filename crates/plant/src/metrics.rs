@@ -1,0 +1,170 @@
+//! Per-cycle tracking metrics, computed as the cycle runs (no storage).
+//! Tracking error is always the true lift minus the untuned reference x_1d.
+
+use serde::{Deserialize, Serialize};
+
+use crate::reference::{deg_per_second, CycleAt};
+
+/// Finds when a lift signal passes half the cycle's maximum lift, rising and
+/// then falling, interpolated between samples. Used for the delay metrics and
+/// by the backstepping controller's delay measurement (eqs. 18-20).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfLiftCrossings {
+    level: f64,
+    previous: Option<(f64, f64)>,
+    pub rising: Option<f64>,
+    pub falling: Option<f64>,
+}
+
+impl HalfLiftCrossings {
+    pub fn new(max_lift: f64) -> Self {
+        Self { level: 0.5 * max_lift, previous: None, rising: None, falling: None }
+    }
+
+    #[inline]
+    pub fn observe(&mut self, t: f64, lift: f64) {
+        if let Some((t0, y0)) = self.previous {
+            let crossing = |t0: f64, y0: f64| t0 + (t - t0) * (self.level - y0) / (lift - y0);
+            if self.rising.is_none() && y0 < self.level && lift >= self.level {
+                self.rising = Some(crossing(t0, y0));
+            } else if self.rising.is_some() && self.falling.is_none() && y0 >= self.level && lift < self.level {
+                self.falling = Some(crossing(t0, y0));
+            }
+        }
+        self.previous = Some((t, lift));
+    }
+
+    /// (opening, closing) lag behind the untuned reference \[deg CA\], positive
+    /// when the signal is late.
+    pub fn delays_deg(&self, cycle: &CycleAt) -> (Option<f64>, Option<f64>) {
+        let dps = deg_per_second(cycle.spec.rpm);
+        let (up, down) = cycle.spec.half_lift_angles();
+        let lag = |measured: Option<f64>, angle: f64| measured.map(|t| (t - cycle.start) * dps - angle);
+        (lag(self.rising, up), lag(self.falling, down))
+    }
+}
+
+/// Tracking quality of one engine cycle (SI; delays in deg CA).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CycleMetrics {
+    /// 0-based engine cycle index.
+    pub cycle: u64,
+    /// Engine speed \[r/min\].
+    pub rpm: f64,
+    /// Reference maximum lift \[m\].
+    pub max_lift: f64,
+    /// max |y - x_1d| \[m\].
+    pub max_abs_error: f64,
+    /// RMS of y - x_1d over the cycle \[m\].
+    pub rms_error: f64,
+    /// Peak lift above the reference maximum, 0 if none \[m\].
+    pub overshoot: f64,
+    /// Largest landing speed on the seat in the cycle \[m/s\], 0 if it did not land.
+    pub seating_velocity: f64,
+    /// Whether the valve landed on the seat during the cycle.
+    pub landed: bool,
+    /// Lag of the lift behind x_1d at half lift while opening \[deg CA\].
+    pub opening_delay_deg: Option<f64>,
+    /// Lag at half lift while closing \[deg CA\].
+    pub closing_delay_deg: Option<f64>,
+    /// Mean of the opening and closing delays \[deg CA\].
+    pub delay_deg: Option<f64>,
+    /// RMS of the valve command u \[normalized units\] (control effort).
+    pub command_rms: f64,
+}
+
+/// Accumulates one cycle's metrics tick by tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleAccumulator {
+    cycle: CycleAt,
+    samples: u64,
+    sum_sq_error: f64,
+    max_abs_error: f64,
+    peak_lift: f64,
+    max_landing: Option<f64>,
+    sum_sq_command: f64,
+    crossings: HalfLiftCrossings,
+}
+
+impl CycleAccumulator {
+    pub fn new(cycle: CycleAt) -> Self {
+        Self {
+            cycle,
+            samples: 0,
+            sum_sq_error: 0.0,
+            max_abs_error: 0.0,
+            peak_lift: 0.0,
+            max_landing: None,
+            sum_sq_command: 0.0,
+            crossings: HalfLiftCrossings::new(cycle.spec.max_lift),
+        }
+    }
+
+    pub fn cycle(&self) -> &CycleAt {
+        &self.cycle
+    }
+
+    /// Adds the state at the end of a tick.
+    #[inline]
+    pub fn observe(&mut self, t: f64, lift: f64, reference: f64, command: f64, landing: Option<f64>) {
+        let error = lift - reference;
+        self.samples += 1;
+        self.sum_sq_error += error * error;
+        self.max_abs_error = self.max_abs_error.max(error.abs());
+        self.peak_lift = self.peak_lift.max(lift);
+        self.sum_sq_command += command * command;
+        if let Some(v) = landing {
+            self.max_landing = Some(self.max_landing.map_or(v, |m| m.max(v)));
+        }
+        self.crossings.observe(t, lift);
+    }
+
+    pub fn finish(&self) -> CycleMetrics {
+        let n = self.samples.max(1) as f64;
+        let (opening, closing) = self.crossings.delays_deg(&self.cycle);
+        CycleMetrics {
+            cycle: self.cycle.index,
+            rpm: self.cycle.spec.rpm,
+            max_lift: self.cycle.spec.max_lift,
+            max_abs_error: self.max_abs_error,
+            rms_error: (self.sum_sq_error / n).sqrt(),
+            overshoot: (self.peak_lift - self.cycle.spec.max_lift).max(0.0),
+            seating_velocity: self.max_landing.unwrap_or(0.0),
+            landed: self.max_landing.is_some(),
+            opening_delay_deg: opening,
+            closing_delay_deg: closing,
+            delay_deg: opening.zip(closing).map(|(a, b)| 0.5 * (a + b)),
+            command_rms: (self.sum_sq_command / n).sqrt(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reference::{CycleSpec, LiftSchedule};
+
+    #[test]
+    fn a_delayed_copy_of_the_reference_has_that_delay_and_error() {
+        let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
+        let cycle = schedule.cycle_at(0.0);
+        let mut acc = CycleAccumulator::new(cycle);
+        let lag_deg = 5.0;
+        let lag = lag_deg / deg_per_second(1200.0);
+        let dt = 2e-5;
+        for k in 1..=5000 {
+            let t = k as f64 * dt;
+            let reference = schedule.sample(t).lift;
+            let lift = schedule.sample(t - lag).lift;
+            acc.observe(t, lift, reference, 1.0, None);
+        }
+        let m = acc.finish();
+        assert!((m.opening_delay_deg.unwrap() - lag_deg).abs() < 1e-3, "{m:?}");
+        assert!((m.closing_delay_deg.unwrap() - lag_deg).abs() < 1e-3);
+        // Max error of a shifted quintic ~ peak velocity * lag.
+        assert!((m.max_abs_error - 2.025 * lag).abs() < 0.03 * 2.025 * lag, "{}", m.max_abs_error);
+        assert_eq!(m.overshoot, 0.0);
+        assert!(!m.landed);
+        assert!((m.command_rms - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,107 @@
+//! Fixed-step explicit integrators for systems `dx/dt = f(t, x)`.
+//!
+//! One module per method; all take one step of size `h` from `(t, x)`. The
+//! plant uses [`rk4`] with a fixed number of substeps per 20 us control tick,
+//! chosen by the accuracy comparison in `tests/integrator_accuracy.rs`.
+
+pub mod euler;
+pub mod heun;
+pub mod rk4;
+
+/// The right-hand side of an ODE with an `N`-dimensional state.
+pub trait OdeSystem<const N: usize> {
+    fn derivative(&self, t: f64, x: &[f64; N]) -> [f64; N];
+}
+
+/// `x + h * k`, element-wise.
+#[inline(always)]
+pub(crate) fn axpy<const N: usize>(x: &[f64; N], h: f64, k: &[f64; N]) -> [f64; N] {
+    std::array::from_fn(|i| x[i] + h * k[i])
+}
+
+/// The methods available to the plant, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Euler,
+    Heun,
+    Rk4,
+}
+
+impl Method {
+    #[inline]
+    pub fn step<S: OdeSystem<N>, const N: usize>(self, sys: &S, t: f64, x: &[f64; N], h: f64) -> [f64; N] {
+        match self {
+            Method::Euler => euler::step(sys, t, x, h),
+            Method::Heun => heun::step(sys, t, x, h),
+            Method::Rk4 => rk4::step(sys, t, x, h),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y' = -y + cos(t): y(t) = 0.5 (cos t + sin t) + (y0 - 0.5) e^-t.
+    struct Forced;
+    impl OdeSystem<1> for Forced {
+        fn derivative(&self, t: f64, x: &[f64; 1]) -> [f64; 1] {
+            [-x[0] + t.cos()]
+        }
+    }
+
+    /// Harmonic oscillator x'' = -w^2 x, x(0) = 1, v(0) = 0.
+    struct Oscillator(f64);
+    impl OdeSystem<2> for Oscillator {
+        fn derivative(&self, _t: f64, x: &[f64; 2]) -> [f64; 2] {
+            [x[1], -self.0 * self.0 * x[0]]
+        }
+    }
+
+    fn global_error<S: OdeSystem<N>, const N: usize>(
+        method: Method,
+        sys: &S,
+        x0: [f64; N],
+        t_end: f64,
+        steps: usize,
+        exact: impl Fn(f64) -> [f64; N],
+    ) -> f64 {
+        // Largest error over the whole trajectory (an endpoint alone can sit
+        // near a sign change of the error and blur the observed order).
+        let h = t_end / steps as f64;
+        let mut x = x0;
+        let mut worst: f64 = 0.0;
+        for k in 0..steps {
+            x = method.step(sys, k as f64 * h, &x, h);
+            let e = exact((k + 1) as f64 * h);
+            worst = x.iter().zip(e.iter()).map(|(a, b)| (a - b).abs()).fold(worst, f64::max);
+        }
+        worst
+    }
+
+    fn observed_order<S: OdeSystem<N>, const N: usize>(
+        method: Method,
+        sys: &S,
+        x0: [f64; N],
+        exact: impl Fn(f64) -> [f64; N] + Copy,
+    ) -> f64 {
+        let coarse = global_error(method, sys, x0, 2.0, 100, exact);
+        let fine = global_error(method, sys, x0, 2.0, 200, exact);
+        (coarse / fine).log2()
+    }
+
+    #[test]
+    fn convergence_orders_match_theory() {
+        let forced_exact = |t: f64| [0.5 * (t.cos() + t.sin()) + (2.0 - 0.5) * (-t).exp()];
+        let w = 3.0;
+        let osc_exact = move |t: f64| [(w * t).cos(), -w * (w * t).sin()];
+        for (method, order) in [(Method::Euler, 1.0), (Method::Heun, 2.0), (Method::Rk4, 4.0)] {
+            let p1 = observed_order(method, &Forced, [2.0], forced_exact);
+            let p2 = observed_order(method, &Oscillator(w), [1.0, 0.0], osc_exact);
+            for p in [p1, p2] {
+                assert!((p - order).abs() < 0.15, "{method:?}: observed order {p}, expected {order}");
+            }
+        }
+    }
+}

@@ -1,0 +1,331 @@
+//! The parameter set of the FVVHA plant, its proportional valve and the
+//! dead-zone inverse.
+//!
+//! Every field is declared once in the table below with its symbol, unit,
+//! default, validity rule and source ("paper Table 1", "assumed: why"). The
+//! struct, its `Default`, its doc lines, [`Params::validate`] and the metadata
+//! table [`FIELDS`] are all generated from that one table, so the documented
+//! defaults cannot drift from the code. All values are SI unless the unit says
+//! otherwise; valve openings are in the paper's normalized units ([-10, 10]).
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+/// The validity rule of one parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and >= 0.
+    NonNegative,
+    /// Finite and < 0.
+    Negative,
+}
+
+impl Rule {
+    fn admits(self, value: f64) -> bool {
+        value.is_finite()
+            && match self {
+                Rule::Positive => value > 0.0,
+                Rule::NonNegative => value >= 0.0,
+                Rule::Negative => value < 0.0,
+            }
+    }
+
+    fn allowed(self) -> &'static str {
+        match self {
+            Rule::Positive => "finite and > 0",
+            Rule::NonNegative => "finite and >= 0",
+            Rule::Negative => "finite and < 0",
+        }
+    }
+}
+
+/// Metadata of one parameter, for documentation and for other layers (the
+/// Python package lists the defaults with their units from this table).
+#[derive(Debug, Clone, Copy)]
+pub struct FieldInfo {
+    pub name: &'static str,
+    pub symbol: &'static str,
+    pub unit: &'static str,
+    pub default: f64,
+    pub rule: Rule,
+    pub source: &'static str,
+}
+
+macro_rules! define_params {
+    ($( $field:ident : $symbol:literal, $unit:literal, $default:expr, $rule:ident, $source:literal; )*) => {
+        /// Physical parameters of the plant, the proportional valve and the
+        /// dead-zone inverse (one doc line per field: symbol \[unit\], default, source).
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct Params {
+            $(
+                #[doc = concat!($symbol, " [", $unit, "], default ", stringify!($default), "; ", $source, ".")]
+                pub $field: f64,
+            )*
+        }
+
+        impl Default for Params {
+            fn default() -> Self {
+                Self { $( $field: $default, )* }
+            }
+        }
+
+        /// One entry per field of [`Params`], in declaration order.
+        pub const FIELDS: &[FieldInfo] = &[
+            $( FieldInfo {
+                name: stringify!($field),
+                symbol: $symbol,
+                unit: $unit,
+                default: $default,
+                rule: Rule::$rule,
+                source: $source,
+            }, )*
+        ];
+
+        impl Params {
+            /// The field values in the order of [`FIELDS`].
+            pub fn values(&self) -> Vec<f64> {
+                vec![ $( self.$field, )* ]
+            }
+
+            /// Sets one field by name (used by file loaders and randomizers).
+            pub fn set(&mut self, name: &str, value: f64) -> Result<()> {
+                match name {
+                    $( stringify!($field) => self.$field = value, )*
+                    _ => return Err(Error::ParameterFile {
+                        path: String::from("<mapping>"),
+                        message: format!("unknown parameter `{name}`"),
+                    }),
+                }
+                Ok(())
+            }
+
+            /// Reads one field by name.
+            pub fn get(&self, name: &str) -> Option<f64> {
+                match name {
+                    $( stringify!($field) => Some(self.$field), )*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+define_params! {
+    // --- Table 1 -----------------------------------------------------------
+    m: "m", "kg", 0.17, Positive, "paper Table 1 (mass of all moving parts)";
+    beta_e: "beta_e", "Pa", 1.7e9, Positive, "paper Table 1 (oil bulk modulus)";
+    a_b: "A_B", "m^2", 6.362e-5, Positive, "paper Table 1";
+    a_c: "A_C", "m^2", 9.0321e-5, Positive, "paper Table 1";
+    a_d: "A_D", "m^2", 1.0367e-4, Positive, "paper Table 1";
+    v_b: "V_B", "m^3", 1.2e-5, Positive, "paper Table 1";
+    v_c: "V_C", "m^3", 1.3e-4, Positive, "paper Table 1";
+    v_d: "V_D", "m^3", 1.8e-5, Positive, "paper Table 1";
+    c_db: "C_dB", "m^2 per unit of A_vB", 2e-7, Positive, "paper Table 1";
+    c_dc: "C_dC", "m^2 per unit of omega*x_v", 1e-7, Positive, "paper Table 1";
+    c_dd: "C_dD", "m^2 per unit of A_vD", 2e-7, Positive, "paper Table 1";
+    omega: "omega", "area units per unit opening", 12.489, Positive, "paper Table 1";
+    c_lb: "C_lB", "m^3/(s Pa)", 5e-13, NonNegative, "paper Table 1";
+    c_ld: "C_lD", "m^3/(s Pa)", 5e-13, NonNegative, "paper Table 1";
+    sigma0: "sigma_0", "N/m", 4.0e5, Positive, "paper Table 1 (bristle stiffness)";
+    sigma1: "sigma_1", "N s/m", 300.0, NonNegative, "paper Table 1 (bristle damping)";
+    sigma2: "sigma_2", "N s/m", 10.0, NonNegative, "paper Table 1 (viscous damping)";
+    // --- friction, eqs. (14)-(16), (22) -----------------------------------
+    mu_d_pos: "mu_d+", "-", 1.04, Positive, "paper section 3, eq. (15)";
+    mu_d_neg: "mu_d-", "-", 0.45, Positive, "paper section 3, eq. (15)";
+    alpha0: "alpha_0", "m", 5e-5, Positive, "assumed: Coulomb friction sigma_0*alpha_0 ~ 20 N (PHYSICS-NOTES)";
+    alpha1: "alpha_1", "m", 2.5e-5, NonNegative, "assumed: static friction sigma_0*(alpha_0+alpha_1) ~ 30 N (PHYSICS-NOTES)";
+    stribeck_velocity: "v_s", "m/s", 0.2, Positive, "paper eq. (22)";
+    // --- spring, eq. (17) ---------------------------------------------------
+    spring_beta1: "beta_1", "N/m^2", 248.0, NonNegative, "paper section 3, eq. (17)";
+    spring_beta2: "beta_2", "N/m", 23660.0, Positive, "paper section 3, eq. (17)";
+    spring_beta3: "beta_3", "N", 26.69, NonNegative, "paper section 3, eq. (17)";
+    spring_precompression: "x_0", "m", 0.0085, NonNegative, "paper section 3, eq. (17)";
+    gravity: "g", "m/s^2", 9.81, NonNegative, "standard gravity, eq. (1)";
+    // --- assumed plant values (PHYSICS-NOTES) ------------------------------
+    rho: "rho", "kg/m^3", 850.0, Positive, "assumed: typical mineral oil";
+    p_h: "P_h", "Pa", 10.0e6, Positive, "assumed: holding 12 mm needs ~6 MPa in C, opening at ~2 m/s needs margin";
+    p_l: "P_l", "Pa", 0.5e6, Positive, "assumed: relief-valve level keeping B and D off cavitation";
+    x_max: "x_max", "m", 0.012, Positive, "assumed: largest lift of the paper's experiments, eq. (16)";
+    a_vb: "A_vB", "area units", 60.0, Positive, "assumed: the printed port cavitates chamber B at 2 m/s (PHYSICS-NOTES)";
+    a_vd: "A_vD", "area units", 60.0, Positive, "assumed: as A_vB (PHYSICS-NOTES)";
+    laminar_dp: "dP_lam", "Pa", 1.0e4, Positive, "assumed: C1 laminar region of the orifice law (PHYSICS-NOTES)";
+    p_min: "P_min", "Pa", 0.0, NonNegative, "assumed: cavitation floor, absolute pressure cannot go below ~0";
+    stroke_end: "x_stroke", "m", 0.016, Positive, "assumed: upper mechanical stop, beyond the largest lift so overshoot stays visible";
+    // --- proportional valve (PHYSICS-NOTES) --------------------------------
+    valve_dead_time: "T_d", "s", 5e-4, NonNegative, "assumed: phase delay of Fig. 1 (PHYSICS-NOTES)";
+    valve_natural_frequency: "f_n", "Hz", 150.0, Positive, "assumed: amplitude delay of Fig. 1 (PHYSICS-NOTES)";
+    valve_damping: "zeta", "-", 0.7, Positive, "assumed: PHYSICS-NOTES";
+    spool_limit: "x_v'max", "opening units", 10.0, Positive, "paper section 3 (spool standardized to [-10, 10])";
+    dead_band_pos: "b+", "opening units", 2.55, Positive, "paper eq. (13) (25.5 % positive dead zone)";
+    dead_band_neg: "b-", "opening units", -2.5, Negative, "paper eq. (13) (-25 % negative dead zone)";
+    // --- dead-zone inverse, Table 2 ----------------------------------------
+    dzi_m_r: "m_r", "-", 1.0, Positive, "paper Table 2";
+    dzi_m_l: "m_l", "-", 1.0, Positive, "paper Table 2";
+    dzi_b_r: "b_r", "opening units", 2.55, Positive, "paper Table 2";
+    dzi_b_l: "b_l", "opening units", -2.5, Negative, "paper Table 2";
+    dzi_eps: "epsilon", "opening units", 0.2, Positive, "paper Table 2";
+    // --- sampling ------------------------------------------------------------
+    sample_rate: "sr", "1/s", 50000.0, Positive, "paper section 4.1 (50 kHz control)";
+}
+
+impl Params {
+    /// Checks every field against its rule and the cross-field constraints.
+    /// The error names the first offending field and its allowed range.
+    pub fn validate(&self) -> Result<()> {
+        for (info, value) in FIELDS.iter().zip(self.values()) {
+            if !info.rule.admits(value) {
+                return Err(Error::InvalidParameter {
+                    field: info.name,
+                    value,
+                    allowed: info.rule.allowed(),
+                });
+            }
+        }
+        let inconsistent = |fields: &'static str, reason: String| {
+            Err(Error::InconsistentParameters { fields, reason })
+        };
+        if self.p_l >= self.p_h {
+            return inconsistent("p_l, p_h", format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h));
+        }
+        if self.p_min >= self.p_l {
+            return inconsistent("p_min, p_l", format!("P_min = {} Pa must be below P_l = {} Pa", self.p_min, self.p_l));
+        }
+        if self.dead_band_pos >= self.spool_limit || -self.dead_band_neg >= self.spool_limit {
+            return inconsistent(
+                "dead_band_pos, dead_band_neg, spool_limit",
+                format!(
+                    "the dead band [{}, {}] must lie inside the spool range +-{}",
+                    self.dead_band_neg, self.dead_band_pos, self.spool_limit
+                ),
+            );
+        }
+        if self.x_max > self.stroke_end {
+            return inconsistent("x_max, stroke_end", format!("x_max = {} m exceeds the stroke end {} m", self.x_max, self.stroke_end));
+        }
+        Ok(())
+    }
+
+    /// Parses parameters from TOML (`.toml`) or JSON (anything else) text.
+    /// Missing keys keep their defaults; unknown keys are rejected.
+    pub fn from_str_with_format(text: &str, json: bool, origin: &str) -> Result<Self> {
+        let parsed: std::result::Result<Params, String> = if json {
+            serde_json::from_str(text).map_err(|e| e.to_string())
+        } else {
+            toml::from_str(text).map_err(|e| e.to_string())
+        };
+        let params = parsed.map_err(|message| Error::ParameterFile {
+            path: origin.to_string(),
+            message,
+        })?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// Loads and validates a parameter file (TOML, or JSON for `.json`).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::ParameterFile {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_str_with_format(&text, is_json(path), &path.display().to_string())
+    }
+
+    /// Writes the parameters as TOML (or JSON for `.json`).
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        let path = path.as_ref();
+        let file_error = |message: String| Error::ParameterFile {
+            path: path.display().to_string(),
+            message,
+        };
+        let text = if is_json(path) {
+            serde_json::to_string_pretty(self).map_err(|e| file_error(e.to_string()))?
+        } else {
+            toml::to_string(self).map_err(|e| file_error(e.to_string()))?
+        };
+        std::fs::write(path, text).map_err(|e| file_error(e.to_string()))
+    }
+
+    /// Control period dt = 1/sr \[s\].
+    pub fn control_period(&self) -> f64 {
+        1.0 / self.sample_rate
+    }
+}
+
+fn is_json(path: &Path) -> bool {
+    path.extension().is_some_and(|ext| ext.eq_ignore_ascii_case("json"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_match_the_table() {
+        let p = Params::default();
+        p.validate().unwrap();
+        for (info, value) in FIELDS.iter().zip(p.values()) {
+            assert_eq!(info.default, value, "{}", info.name);
+        }
+        // Spot checks against the paper's printed numbers.
+        assert_eq!(p.m, 0.17);
+        assert_eq!(p.a_c, 9.0321e-5);
+        assert_eq!(p.spring_beta2, 23660.0);
+        assert_eq!(p.dzi_eps, 0.2);
+    }
+
+    #[test]
+    fn every_field_is_rejected_with_its_name() {
+        for info in FIELDS {
+            let bad_values: &[f64] = match info.rule {
+                Rule::Positive => &[0.0, -1.0, f64::NAN, f64::INFINITY],
+                Rule::NonNegative => &[-1.0, f64::NAN, f64::NEG_INFINITY],
+                Rule::Negative => &[0.0, 1.0, f64::NAN],
+            };
+            for &bad in bad_values {
+                let mut p = Params::default();
+                p.set(info.name, bad).unwrap();
+                match p.validate() {
+                    Err(Error::InvalidParameter { field, allowed, .. }) => {
+                        assert_eq!(field, info.name);
+                        assert_eq!(allowed, info.rule.allowed());
+                    }
+                    other => panic!("{} = {bad}: expected rejection, got {other:?}", info.name),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn inconsistent_pressures_are_rejected() {
+        let mut p = Params::default();
+        p.p_l = 12e6;
+        let err = p.validate().unwrap_err().to_string();
+        assert!(err.contains("p_l, p_h"), "{err}");
+    }
+
+    #[test]
+    fn file_round_trip_and_unknown_keys() {
+        let dir = std::env::temp_dir().join(format!("fvvha-params-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut p = Params::default();
+        p.m = 0.2;
+        for name in ["p.toml", "p.json"] {
+            let path = dir.join(name);
+            p.save(&path).unwrap();
+            assert_eq!(Params::load(&path).unwrap(), p);
+        }
+        let err = Params::from_str_with_format("m = 0.2\nmass = 1.0\n", false, "inline").unwrap_err();
+        assert!(err.to_string().contains("unknown field `mass`"), "{err}");
+        let err = Params::from_str_with_format("m = -0.2\n", false, "inline").unwrap_err();
+        assert!(matches!(err, Error::InvalidParameter { field: "m", .. }), "{err}");
+        let missing = Params::load(dir.join("missing.toml")).unwrap_err();
+        assert!(missing.to_string().contains("missing.toml"), "{missing}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,288 @@
+//! Reference engine-valve lifts (Fig. 2, section 2) and the tuned reference of
+//! eqs. (18)-(20).
+//!
+//! One engine cycle is 720 deg CA and lasts 120/rpm s. Within it the valve
+//! opens at `open_angle`, rises over `ramp` deg CA, dwells at `max_lift` and
+//! closes over `ramp` deg CA, `duration` deg CA after opening. The ramps are
+//! the quintic (3-4-5) polynomial s(r) = 10 r^3 - 15 r^4 + 6 r^5, which is C2:
+//! lift, velocity and acceleration are continuous (the controller
+//! differentiates the reference twice, eq. 30); the jerk it also uses (for the
+//! time derivative of alpha_2, eq. 39) is bounded.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Degrees of crank angle in one four-stroke engine cycle.
+pub const CYCLE_DEG: f64 = 720.0;
+
+/// Crank speed in deg CA per second at `rpm` r/min (360 deg per revolution).
+#[inline]
+pub fn deg_per_second(rpm: f64) -> f64 {
+    6.0 * rpm
+}
+
+/// The lift event of one engine cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CycleSpec {
+    /// Engine speed \[r/min\] (paper: 120-1200).
+    pub rpm: f64,
+    /// Maximum lift \[m\] (paper: 5-12 mm).
+    pub max_lift: f64,
+    /// Crank angle of the start of opening \[deg CA from cycle start\].
+    pub open_angle: f64,
+    /// Opening duration \[deg CA\] (paper: 220-300).
+    pub duration: f64,
+    /// Length of each ramp \[deg CA\] (paper: 80 deg CA minimum movement time).
+    pub ramp: f64,
+}
+
+impl CycleSpec {
+    /// The paper's event: opening at 90 deg CA, 240 deg CA open, 80 deg CA
+    /// ramps (at 1200 r/min and 12 mm the peak speed is 2.0 m/s, the
+    /// "about 2 m/s" of section 5).
+    pub fn paper(rpm: f64, max_lift: f64) -> Self {
+        Self {
+            rpm,
+            max_lift,
+            open_angle: 90.0,
+            duration: 240.0,
+            ramp: 80.0,
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let check = |name: &'static str, value: f64, ok: bool, allowed: &'static str| {
+            if value.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(Error::InvalidInput { name, value, allowed })
+            }
+        };
+        check("rpm", self.rpm, self.rpm > 0.0, "finite and > 0 r/min")?;
+        check("max_lift", self.max_lift, self.max_lift > 0.0, "finite and > 0 m")?;
+        check("ramp", self.ramp, self.ramp > 0.0, "finite and > 0 deg CA")?;
+        check("duration", self.duration, self.duration >= 2.0 * self.ramp, "finite and >= 2 * ramp deg CA")?;
+        check(
+            "open_angle",
+            self.open_angle,
+            self.open_angle >= 0.0 && self.open_angle + self.duration <= CYCLE_DEG,
+            "finite, >= 0, with open_angle + duration <= 720 deg CA",
+        )
+    }
+
+    /// Cycle period \[s\].
+    pub fn period(&self) -> f64 {
+        CYCLE_DEG / deg_per_second(self.rpm)
+    }
+
+    /// Crank angles where the reference passes half its maximum lift, rising
+    /// and falling \[deg CA from cycle start\].
+    pub fn half_lift_angles(&self) -> (f64, f64) {
+        let up = self.open_angle + 0.5 * self.ramp;
+        (up, self.open_angle + self.duration - 0.5 * self.ramp)
+    }
+
+    /// Lift and its time derivatives at crank angle `theta` of this cycle.
+    #[inline]
+    pub fn sample(&self, theta: f64) -> RefSample {
+        let phase = theta - self.open_angle;
+        if phase <= 0.0 || phase >= self.duration {
+            return RefSample::default();
+        }
+        let rate = deg_per_second(self.rpm) / self.ramp; // d r / dt of the ramp coordinate
+        let (r, sign) = if phase < self.ramp {
+            (phase / self.ramp, 1.0)
+        } else if phase > self.duration - self.ramp {
+            ((self.duration - phase) / self.ramp, -1.0)
+        } else {
+            return RefSample { lift: self.max_lift, ..RefSample::default() };
+        };
+        let r2 = r * r;
+        let h = self.max_lift;
+        RefSample {
+            lift: h * r2 * r * (10.0 - 15.0 * r + 6.0 * r2),
+            velocity: sign * h * rate * 30.0 * r2 * (1.0 - r) * (1.0 - r),
+            acceleration: h * rate * rate * 60.0 * r * (1.0 - 3.0 * r + 2.0 * r2),
+            jerk: sign * h * rate * rate * rate * 60.0 * (1.0 - 6.0 * r + 6.0 * r2),
+        }
+    }
+}
+
+/// Reference lift and derivatives at one instant (SI).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RefSample {
+    pub lift: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+    pub jerk: f64,
+}
+
+/// Which cycle an instant belongs to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleAt {
+    /// 0-based engine cycle index.
+    pub index: u64,
+    /// Start time of the cycle \[s\].
+    pub start: f64,
+    /// The cycle's lift event.
+    pub spec: CycleSpec,
+}
+
+impl CycleAt {
+    /// Crank angle of time `t` within this cycle \[deg CA\].
+    #[inline]
+    pub fn crank_angle(&self, t: f64) -> f64 {
+        (t - self.start) * deg_per_second(self.spec.rpm)
+    }
+
+    pub fn end(&self) -> f64 {
+        self.start + self.spec.period()
+    }
+}
+
+/// A sequence of engine cycles; after the last listed cycle the last one
+/// repeats forever. One entry gives the paper's steady cases; several give
+/// cycle-to-cycle changes of lift and engine speed (transient cases 3, 4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiftSchedule {
+    cycles: Vec<CycleSpec>,
+    starts: Vec<f64>,
+}
+
+impl LiftSchedule {
+    pub fn new(cycles: Vec<CycleSpec>) -> Result<Self> {
+        if cycles.is_empty() {
+            return Err(Error::InvalidInput {
+                name: "schedule",
+                value: 0.0,
+                allowed: "at least one cycle",
+            });
+        }
+        for c in &cycles {
+            c.validate()?;
+        }
+        let mut starts = Vec::with_capacity(cycles.len());
+        let mut t = 0.0;
+        for c in &cycles {
+            starts.push(t);
+            t += c.period();
+        }
+        Ok(Self { cycles, starts })
+    }
+
+    pub fn steady(spec: CycleSpec) -> Result<Self> {
+        Self::new(vec![spec])
+    }
+
+    pub fn cycles(&self) -> &[CycleSpec] {
+        &self.cycles
+    }
+
+    /// The cycle containing time `t` (t < 0 belongs to cycle 0).
+    #[inline]
+    pub fn cycle_at(&self, t: f64) -> CycleAt {
+        let last = self.cycles.len() - 1;
+        let listed = self.starts.partition_point(|&s| s <= t).saturating_sub(1);
+        if listed < last {
+            return CycleAt { index: listed as u64, start: self.starts[listed], spec: self.cycles[listed] };
+        }
+        let spec = self.cycles[last];
+        let period = spec.period();
+        let extra = ((t - self.starts[last]) / period).floor().max(0.0);
+        CycleAt {
+            index: last as u64 + extra as u64,
+            start: self.starts[last] + extra * period,
+            spec,
+        }
+    }
+
+    /// Start time of cycle `index` \[s\].
+    pub fn cycle_start(&self, index: u64) -> f64 {
+        let last = self.cycles.len() - 1;
+        match usize::try_from(index) {
+            Ok(i) if i <= last => self.starts[i],
+            _ => self.starts[last] + (index - last as u64) as f64 * self.cycles[last].period(),
+        }
+    }
+
+    /// The untuned reference x_1d and its derivatives at time `t`.
+    #[inline]
+    pub fn sample(&self, t: f64) -> RefSample {
+        let cycle = self.cycle_at(t);
+        cycle.spec.sample(cycle.crank_angle(t))
+    }
+
+    /// The tuned reference x_1d'(t) = x_1d(t + tau / (6 rpm)) of eqs. (18)-(20):
+    /// the sample shift k_tau = k_r tau with k_r = sr / (6 rpm), taken here as
+    /// the exact time shift it stands for, so no rounding to whole samples.
+    #[inline]
+    pub fn sample_advanced(&self, t: f64, tau_deg: f64) -> RefSample {
+        let rpm = self.cycle_at(t).spec.rpm;
+        self.sample(t + tau_deg / deg_per_second(rpm))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> CycleSpec {
+        CycleSpec::paper(1200.0, 0.012)
+    }
+
+    #[test]
+    fn derivatives_are_consistent_and_continuous() {
+        let s = spec();
+        let dps = deg_per_second(s.rpm);
+        let d_theta = 1e-4;
+        let dt = d_theta / dps;
+        let mut theta = 0.0;
+        while theta < 720.0 {
+            let a = s.sample(theta);
+            let b = s.sample(theta + d_theta);
+            let tol = |x: f64| 1e-5 * x.abs().max(1.0);
+            assert!(((b.lift - a.lift) / dt - 0.5 * (a.velocity + b.velocity)).abs() < tol(a.velocity) * 10.0);
+            assert!(((b.velocity - a.velocity) / dt - 0.5 * (a.acceleration + b.acceleration)).abs() < tol(a.acceleration) * 10.0);
+            // C2: no jumps in lift, velocity or acceleration.
+            assert!((b.lift - a.lift).abs() < 1e-6);
+            assert!((b.velocity - a.velocity).abs() < 1e-3);
+            assert!((b.acceleration - a.acceleration).abs() < 1.0);
+            theta += 0.37;
+        }
+        let peak = (0..7200).map(|i| s.sample(i as f64 * 0.1).velocity.abs()).fold(0.0, f64::max);
+        assert!((peak - 2.025).abs() < 0.01, "peak velocity {peak}");
+        assert_eq!(s.sample(200.0).lift, 0.012);
+        let (up, down) = s.half_lift_angles();
+        assert!((s.sample(up).lift - 0.006).abs() < 1e-12);
+        assert!((s.sample(down).lift - 0.006).abs() < 1e-12);
+    }
+
+    #[test]
+    fn schedule_repeats_the_last_cycle_and_shifts_in_crank_angle() {
+        let slow = CycleSpec::paper(120.0, 0.008);
+        let schedule = LiftSchedule::new(vec![spec(), slow]).unwrap();
+        assert_eq!(schedule.cycle_at(0.05).index, 0);
+        let c = schedule.cycle_at(0.1 + 2.5);
+        assert_eq!((c.index, c.start), (3, 0.1 + 2.0));
+        assert_eq!(schedule.cycle_start(3), 2.1);
+        assert_eq!(c.spec, slow);
+        // Advancing by tau deg CA equals sampling tau deg later.
+        let t = 0.01;
+        let advanced = schedule.sample_advanced(t, 10.0);
+        assert_eq!(advanced, schedule.sample(t + 10.0 / 7200.0));
+    }
+
+    #[test]
+    fn invalid_specs_are_rejected_by_name() {
+        let mut s = spec();
+        s.duration = 100.0;
+        let err = LiftSchedule::steady(s).unwrap_err();
+        assert!(matches!(err, Error::InvalidInput { name: "duration", .. }), "{err}");
+        s = spec();
+        s.rpm = f64::NAN;
+        assert!(matches!(LiftSchedule::steady(s).unwrap_err(), Error::InvalidInput { name: "rpm", .. }));
+        assert!(LiftSchedule::new(vec![]).is_err());
+    }
+}

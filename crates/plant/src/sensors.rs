@@ -1,0 +1,141 @@
+//! Sensors: lift, P_B, P_C, P_D and spool position, each with optional
+//! Gaussian noise and quantization from one seeded random stream. Controllers
+//! read only [`Readings`], never the plant's true state.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::plant::PlantState;
+use crate::rng::Rng;
+
+/// Noise and resolution of one sensor channel (both 0 = ideal).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Channel {
+    /// Standard deviation of additive Gaussian noise, in the channel's unit.
+    pub noise_std: f64,
+    /// Quantization step (the reading is rounded to a multiple), 0 = none.
+    pub quantum: f64,
+}
+
+/// All sensor channels. Defaults: ideal sensors.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Engine-valve lift \[m\].
+    pub lift: Channel,
+    /// Chamber pressures \[Pa\].
+    pub p_b: Channel,
+    pub p_c: Channel,
+    pub p_d: Channel,
+    /// Proportional-valve spool position \[opening units\] ("Valve Dis" in the paper).
+    pub spool: Channel,
+}
+
+impl SensorConfig {
+    pub fn validate(&self) -> Result<()> {
+        let channels = [
+            ("sensors.lift", self.lift),
+            ("sensors.p_b", self.p_b),
+            ("sensors.p_c", self.p_c),
+            ("sensors.p_d", self.p_d),
+            ("sensors.spool", self.spool),
+        ];
+        for (name, channel) in channels {
+            for value in [channel.noise_std, channel.quantum] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(Error::InvalidInput {
+                        name,
+                        value,
+                        allowed: "noise_std and quantum finite and >= 0",
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the controllers see each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Readings {
+    pub lift: f64,
+    pub p_b: f64,
+    pub p_c: f64,
+    pub p_d: f64,
+    pub spool: f64,
+}
+
+/// The sensor set with its random stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensors {
+    pub config: SensorConfig,
+    rng: Rng,
+}
+
+impl Sensors {
+    pub fn new(config: SensorConfig, seed: u64) -> Result<Self> {
+        config.validate()?;
+        Ok(Self { config, rng: Rng::new(seed) })
+    }
+
+    /// Reseeds the noise stream (for episode resets).
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = Rng::new(seed);
+    }
+
+    #[inline]
+    fn read(&mut self, channel: Channel, value: f64) -> f64 {
+        let noisy = if channel.noise_std > 0.0 { value + channel.noise_std * self.rng.normal() } else { value };
+        if channel.quantum > 0.0 {
+            (noisy / channel.quantum).round() * channel.quantum
+        } else {
+            noisy
+        }
+    }
+
+    /// Samples every channel from the true plant and spool state.
+    #[inline]
+    pub fn sample(&mut self, plant: &PlantState, spool: f64) -> Readings {
+        let c = self.config;
+        Readings {
+            lift: self.read(c.lift, plant.lift),
+            p_b: self.read(c.p_b, plant.p_b),
+            p_c: self.read(c.p_c, plant.p_c),
+            p_d: self.read(c.p_d, plant.p_d),
+            spool: self.read(c.spool, spool),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    #[test]
+    fn ideal_noisy_and_quantized_channels() {
+        let p = Params::default();
+        let mut state = PlantState::at_rest(&p);
+        state.lift = 0.012345;
+        let mut ideal = Sensors::new(SensorConfig::default(), 1).unwrap();
+        assert_eq!(ideal.sample(&state, 3.0).lift, 0.012345);
+
+        let mut config = SensorConfig::default();
+        config.lift.quantum = 1e-3;
+        let mut quantized = Sensors::new(config, 1).unwrap();
+        assert!((quantized.sample(&state, 3.0).lift - 0.012).abs() < 1e-15);
+
+        config.lift = Channel { noise_std: 1e-5, quantum: 0.0 };
+        let mut a = Sensors::new(config, 9).unwrap();
+        let mut b = Sensors::new(config, 9).unwrap();
+        let xs: Vec<f64> = (0..1000).map(|_| a.sample(&state, 0.0).lift).collect();
+        let ys: Vec<f64> = (0..1000).map(|_| b.sample(&state, 0.0).lift).collect();
+        assert_eq!(xs, ys, "same seed, same noise");
+        let std = (xs.iter().map(|x| (x - state.lift).powi(2)).sum::<f64>() / 1000.0).sqrt();
+        assert!((std - 1e-5).abs() < 1.5e-6, "std {std}");
+
+        config.p_c.noise_std = -1.0;
+        assert!(Sensors::new(config, 0).is_err());
+    }
+}

@@ -1,0 +1,292 @@
+//! The closed loop: plant + proportional valve + sensors + controller +
+//! reference, stepped one 20 us control tick at a time with no heap
+//! allocation per tick. Cloning a [`ClosedLoop`] snapshots it completely
+//! (plant, valve, controller, noise stream, metrics); assigning the clone back
+//! restores it.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::{AnyController, Controller};
+use crate::error::{require_finite, Error, Result};
+use crate::metrics::{CycleAccumulator, CycleMetrics};
+use crate::ode::Method;
+use crate::params::Params;
+use crate::plant::{project_onto_stops, PlantOverSubstep, PlantState};
+use crate::reference::LiftSchedule;
+use crate::sensors::{Readings, SensorConfig, Sensors};
+use crate::valve::ProportionalValve;
+
+/// Substeps per control tick of the default integrator (RK4); chosen by the
+/// accuracy comparison in `tests/integrator_accuracy.rs` (README table).
+pub const DEFAULT_SUBSTEPS: usize = 8;
+
+/// How the loop is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Integration method for the plant.
+    pub method: Method,
+    /// Integration substeps per control tick (>= 1).
+    pub substeps: usize,
+    /// Seed of the sensor-noise stream.
+    pub seed: u64,
+    pub sensors: SensorConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self { method: Method::Rk4, substeps: DEFAULT_SUBSTEPS, seed: 0, sensors: SensorConfig::default() }
+    }
+}
+
+/// What one tick produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickReport {
+    /// Time at the end of the tick \[s\].
+    pub time: f64,
+    /// True plant state at the end of the tick.
+    pub state: PlantState,
+    /// Spool position at the end of the tick \[opening units\].
+    pub spool: f64,
+    /// Untuned reference x_1d at the end of the tick \[m\].
+    pub reference: f64,
+    /// Sensor readings the controller used (start of the tick).
+    pub readings: Readings,
+    /// The baseline controller's command and the applied command (with the
+    /// residual, clipped to the valve range) \[units\].
+    pub baseline_command: f64,
+    pub command: f64,
+    /// Landing speed if the valve reached its seat in this tick \[m/s\].
+    pub landing: Option<f64>,
+    /// The metrics of the engine cycle that ended with this tick.
+    pub completed_cycle: Option<CycleMetrics>,
+}
+
+/// The closed-loop simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoop {
+    /// The plant's true parameters (the controller holds its nominal set).
+    params: Params,
+    config: SimConfig,
+    schedule: LiftSchedule,
+    controller: AnyController,
+    state: PlantState,
+    valve: ProportionalValve,
+    sensors: Sensors,
+    tick: u64,
+    dt: f64,
+    cycle: CycleAccumulator,
+    failure: Option<Error>,
+}
+
+impl ClosedLoop {
+    pub fn new(params: Params, controller: AnyController, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
+        params.validate()?;
+        if config.substeps == 0 {
+            return Err(Error::InvalidInput { name: "substeps", value: 0.0, allowed: "an integer >= 1" });
+        }
+        Ok(Self {
+            state: PlantState::at_rest(&params),
+            valve: ProportionalValve::new(&params, config.substeps),
+            sensors: Sensors::new(config.sensors, config.seed)?,
+            dt: params.control_period(),
+            cycle: CycleAccumulator::new(schedule.cycle_at(0.0)),
+            tick: 0,
+            failure: None,
+            params,
+            config,
+            schedule,
+            controller,
+        })
+    }
+
+    /// Back to the start: plant at rest, controller reset, noise reseeded.
+    pub fn reset(&mut self, seed: u64) {
+        self.state = PlantState::at_rest(&self.params);
+        self.valve = ProportionalValve::new(&self.params, self.config.substeps);
+        self.sensors.reseed(seed);
+        self.controller.reset();
+        self.tick = 0;
+        self.cycle = CycleAccumulator::new(self.schedule.cycle_at(0.0));
+        self.failure = None;
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+    pub fn schedule(&self) -> &LiftSchedule {
+        &self.schedule
+    }
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+    pub fn spool(&self) -> f64 {
+        self.valve.spool
+    }
+    pub fn controller(&self) -> &AnyController {
+        &self.controller
+    }
+    /// For changing gains between ticks.
+    pub fn controller_mut(&mut self) -> &mut AnyController {
+        &mut self.controller
+    }
+    pub fn time(&self) -> f64 {
+        self.tick as f64 * self.dt
+    }
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// One control tick with `residual` added to the baseline command. After
+    /// a numerical failure every further tick returns the same error.
+    pub fn tick(&mut self, residual: f64) -> Result<TickReport> {
+        if let Some(error) = &self.failure {
+            return Err(error.clone());
+        }
+        require_finite("residual", residual)?;
+        let t = self.time();
+        let readings = self.sensors.sample(&self.state, self.valve.spool);
+        let baseline = self.controller.command(t, &readings, &self.schedule);
+        let command = (baseline + residual).clamp(-self.params.spool_limit, self.params.spool_limit);
+        if !command.is_finite() {
+            return self.fail(format!("controller returned a non-finite command {baseline} from readings {readings:?}"));
+        }
+        self.valve.push_command(command);
+
+        let h = self.dt / self.config.substeps as f64;
+        let mut landing: Option<f64> = None;
+        for _ in 0..self.config.substeps {
+            let spool_start = self.valve.spool;
+            let spool_mid = self.valve.advance_half_substep();
+            let spool_end = self.valve.advance_half_substep();
+            let ode = PlantOverSubstep { params: &self.params, t0: 0.0, h, spool: [spool_start, spool_mid, spool_end] };
+            let before = self.state;
+            let mut after = PlantState::from_array(&self.config.method.step(&ode, 0.0, &before.to_array(), h));
+            if let Some(v) = project_onto_stops(&before, &mut after, &self.params) {
+                landing = Some(landing.map_or(v, |w| w.max(v)));
+            }
+            self.state = after;
+        }
+        if !self.state.is_finite() {
+            return self.fail(format!("non-finite plant state {:?}", self.state));
+        }
+
+        self.tick += 1;
+        let t_end = self.time();
+        let cycle = self.schedule.cycle_at(t_end);
+        let completed_cycle = if cycle.index != self.cycle.cycle().index {
+            let finished = self.cycle.finish();
+            self.cycle = CycleAccumulator::new(cycle);
+            Some(finished)
+        } else {
+            None
+        };
+        let reference = cycle.spec.sample(cycle.crank_angle(t_end)).lift;
+        self.cycle.observe(t_end, self.state.lift, reference, command, landing);
+        Ok(TickReport {
+            time: t_end,
+            state: self.state,
+            spool: self.valve.spool,
+            reference,
+            readings,
+            baseline_command: baseline,
+            command,
+            landing,
+            completed_cycle,
+        })
+    }
+
+    fn fail(&mut self, state: String) -> Result<TickReport> {
+        let error = Error::NumericalFailure { tick: self.tick, time: self.time(), state };
+        self.failure = Some(error.clone());
+        Err(error)
+    }
+
+    /// Runs `ticks` ticks without residual, optionally recording, and returns
+    /// the metrics of the cycles that completed.
+    pub fn run(&mut self, ticks: u64, mut recorder: Option<&mut Trajectory>) -> Result<Vec<CycleMetrics>> {
+        let mut completed = Vec::new();
+        for _ in 0..ticks {
+            let report = self.tick(0.0)?;
+            if let Some(rec) = recorder.as_deref_mut() {
+                rec.record(&report);
+            }
+            completed.extend(report.completed_cycle);
+        }
+        Ok(completed)
+    }
+
+    /// Runs until `cycles` more engine cycles have completed.
+    pub fn run_cycles(&mut self, cycles: u64, recorder: Option<&mut Trajectory>) -> Result<Vec<CycleMetrics>> {
+        let current = self.schedule.cycle_at(self.time()).index;
+        let end = self.schedule.cycle_start(current + cycles);
+        let ticks = ((end - self.time()) / self.dt).round() as u64 + 1;
+        self.run(ticks, recorder)
+    }
+}
+
+/// Recorded trajectories, one sample every `every` ticks. Reserve capacity
+/// with [`Trajectory::with_capacity`] to keep the loop allocation-free.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Trajectory {
+    pub every: u64,
+    seen: u64,
+    pub time: Vec<f64>,
+    pub lift: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub p_b: Vec<f64>,
+    pub p_c: Vec<f64>,
+    pub p_d: Vec<f64>,
+    pub spool: Vec<f64>,
+    pub reference: Vec<f64>,
+    pub command: Vec<f64>,
+    pub baseline_command: Vec<f64>,
+}
+
+impl Trajectory {
+    pub fn with_capacity(samples: usize, every: u64) -> Self {
+        let v = || Vec::with_capacity(samples);
+        Self {
+            every: every.max(1),
+            seen: 0,
+            time: v(),
+            lift: v(),
+            velocity: v(),
+            p_b: v(),
+            p_c: v(),
+            p_d: v(),
+            spool: v(),
+            reference: v(),
+            command: v(),
+            baseline_command: v(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.time.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.time.is_empty()
+    }
+
+    pub fn record(&mut self, r: &TickReport) {
+        self.seen += 1;
+        if (self.seen - 1) % self.every != 0 {
+            return;
+        }
+        self.time.push(r.time);
+        self.lift.push(r.state.lift);
+        self.velocity.push(r.state.velocity);
+        self.p_b.push(r.state.p_b);
+        self.p_c.push(r.state.p_c);
+        self.p_d.push(r.state.p_d);
+        self.spool.push(r.spool);
+        self.reference.push(r.reference);
+        self.command.push(r.command);
+        self.baseline_command.push(r.baseline_command);
+    }
+}
