@@ -1,1 +1,45 @@
-fn main(){}
+//! One closed-loop control tick (plant + valve + sensors + controller) per
+//! iteration, at 1200 r/min and 12 mm. Reports ticks per second; the README's
+//! performance table comes from this benchmark.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use fvvha_plant::ode::Method;
+use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig};
+use std::hint::black_box;
+
+fn closed_loop(kind: ControllerKind, config: SimConfig) -> ClosedLoop {
+    let params = Params::default();
+    let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).expect("valid schedule");
+    let controller = AnyController::paper(kind, params).expect("valid controller");
+    ClosedLoop::new(params, controller, schedule, config).expect("valid loop")
+}
+
+fn bench_ticks(c: &mut Criterion) {
+    let mut group = c.benchmark_group("closed_loop_tick");
+    group.throughput(Throughput::Elements(1));
+    let default = SimConfig::default();
+    let cases = [
+        ("bif_rk4x8_default", ControllerKind::Bif, default),
+        ("nobif_rk4x8", ControllerKind::NoBif, default),
+        ("pid_rk4x8", ControllerKind::Pid, default),
+        ("none_rk4x8", ControllerKind::None, default),
+        ("bif_rk4x16", ControllerKind::Bif, SimConfig { substeps: 16, ..default }),
+        ("bif_heun_x16", ControllerKind::Bif, SimConfig { method: Method::Heun, substeps: 16, ..default }),
+    ];
+    for (name, kind, config) in cases {
+        let mut sim = closed_loop(kind, config);
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                // Rewind once per cycle so every sample sees the whole lift event.
+                if sim.ticks() >= 5000 {
+                    sim.reset(0);
+                }
+                black_box(sim.tick(0.0).expect("finite"))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_ticks);
+criterion_main!(benches);

@@ -25,6 +25,6 @@ pub use control::{AnyController, Controller, ControllerKind};
 pub use error::{Error, Result};
 pub use metrics::CycleMetrics;
 pub use params::Params;
-pub use plant::{plant_rhs, PlantState};
+pub use plant::{plant_rhs, Model, PlantState};
 pub use reference::{CycleSpec, LiftSchedule};
 pub use sim::{ClosedLoop, SimConfig, Trajectory};

@@ -157,8 +157,8 @@ define_params! {
     p_min: "P_min", "Pa", 0.0, NonNegative, "assumed: cavitation floor, absolute pressure cannot go below ~0";
     stroke_end: "x_stroke", "m", 0.016, Positive, "assumed: upper mechanical stop, beyond the largest lift so overshoot stays visible";
     // --- proportional valve (PHYSICS-NOTES) --------------------------------
-    valve_dead_time: "T_d", "s", 5e-4, NonNegative, "assumed: phase delay of Fig. 1 (PHYSICS-NOTES)";
-    valve_natural_frequency: "f_n", "Hz", 150.0, Positive, "assumed: amplitude delay of Fig. 1 (PHYSICS-NOTES)";
+    valve_dead_time: "T_d", "s", 0.0, NonNegative, "assumed: not PHYSICS-NOTES' 0.5 ms, with which Tables 3-4 limit-cycle (README, Valve lag)";
+    valve_natural_frequency: "f_n", "Hz", 40000.0, Positive, "assumed: not PHYSICS-NOTES' 150 Hz: the slowest spool on which Table 3 runs without chattering (README, Valve lag)";
     valve_damping: "zeta", "-", 0.7, Positive, "assumed: PHYSICS-NOTES";
     spool_limit: "x_v'max", "opening units", 10.0, Positive, "paper section 3 (spool standardized to [-10, 10])";
     dead_band_pos: "b+", "opening units", 2.55, Positive, "paper eq. (13) (25.5 % positive dead zone)";

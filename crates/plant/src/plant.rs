@@ -63,152 +63,297 @@ impl PlantState {
     }
 }
 
-/// Signed orifice velocity term sgn(dP) sqrt(2/rho |dP|) of eqs. (5)-(7) \[m/s\].
-///
-/// Below |dP| = dP_lam the square root (infinite slope at 0) is replaced by the
-/// cubic sqrt(2/rho dP_lam) (5 s - s^3)/4 with s = dP/dP_lam, which matches the
-/// turbulent law's value and slope at |dP| = dP_lam (C1, as PHYSICS-NOTES asks;
-/// a straight line through 0 could match the value but not the slope).
-#[inline]
-pub fn orifice(dp: f64, p: &Params) -> f64 {
-    let abs_dp = dp.abs();
-    if abs_dp >= p.laminar_dp {
-        (2.0 / p.rho * abs_dp).sqrt().copysign(dp)
-    } else {
-        let s = dp / p.laminar_dp;
-        (2.0 / p.rho * p.laminar_dp).sqrt() * 0.25 * s * (5.0 - s * s)
+/// The parameters prepared for the right-hand side: the combinations the
+/// equations use, computed once (divisions and square roots out of the
+/// per-step path). Every physics function of the plant is a method of this.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Model {
+    params: Params,
+    two_over_rho: f64,
+    laminar_root: f64,
+    inv_laminar_dp: f64,
+    inv_stribeck_velocity: f64,
+    inv_four_x_max: f64,
+    inv_m: f64,
+    beta_over_v_b: f64,
+    beta_over_v_c: f64,
+    beta_over_v_d: f64,
+    port_b: f64,
+    port_d: f64,
+    valve_gain: f64,
+}
+
+impl Model {
+    /// Validates the parameters and prepares them.
+    pub fn new(params: Params) -> crate::Result<Self> {
+        params.validate()?;
+        let p = params;
+        Ok(Self {
+            two_over_rho: 2.0 / p.rho,
+            laminar_root: (2.0 / p.rho * p.laminar_dp).sqrt(),
+            inv_laminar_dp: 1.0 / p.laminar_dp,
+            inv_stribeck_velocity: 1.0 / p.stribeck_velocity,
+            inv_four_x_max: 1.0 / (4.0 * p.x_max),
+            inv_m: 1.0 / p.m,
+            beta_over_v_b: p.beta_e / p.v_b,
+            beta_over_v_c: p.beta_e / p.v_c,
+            beta_over_v_d: p.beta_e / p.v_d,
+            port_b: p.c_db * p.a_vb,
+            port_d: p.c_dd * p.a_vd,
+            valve_gain: p.c_dc * p.omega,
+            params,
+        })
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Signed orifice velocity term sgn(dP) sqrt(2/rho |dP|) of eqs. (5)-(7) \[m/s\].
+    ///
+    /// Below |dP| = dP_lam the square root (infinite slope at 0) is replaced by
+    /// the cubic sqrt(2/rho dP_lam) (5 s - s^3)/4 with s = dP/dP_lam, which
+    /// matches the turbulent law's value and slope at |dP| = dP_lam (C1, as
+    /// PHYSICS-NOTES asks; a straight line through 0 could match the value but
+    /// not the slope).
+    #[inline]
+    pub fn orifice(&self, dp: f64) -> f64 {
+        let s = dp * self.inv_laminar_dp;
+        if s.abs() >= 1.0 {
+            (self.two_over_rho * dp.abs()).sqrt().copysign(dp)
+        } else {
+            self.laminar_root * 0.25 * s * (5.0 - s * s)
+        }
+    }
+
+    /// Flow through a fully open orifice per unit opening, C_dC omega sqrt(2/rho dP), with the
+    /// drop floored at dP_lam \[m^3/s per unit\] (used by the controller's inversion of eq. 6).
+    #[inline]
+    pub fn valve_flow_per_opening(&self, drop: f64) -> f64 {
+        self.valve_gain * self.orifice(drop.max(self.params.laminar_dp))
+    }
+
+    /// Flow into chamber C through the proportional valve, eq. (6) \[m^3/s\].
+    ///
+    /// x_v >= 0 connects C to the supply P_h, x_v < 0 to the drain P_l (s(x_v),
+    /// eq. 11). The signed root lets oil flow backwards when the pressure drop
+    /// reverses, which eq. (6) as printed leaves undefined.
+    #[inline]
+    pub fn valve_flow(&self, x_v: f64, p_c: f64) -> f64 {
+        let p = &self.params;
+        let drop = if x_v >= 0.0 { p.p_h - p_c } else { p_c - p.p_l };
+        self.valve_gain * x_v * self.orifice(drop)
+    }
+
+    /// Spring force, eq. (17) \[N\]: beta_1 (y + x_0)^2 + beta_2 (y + x_0) + beta_3.
+    #[inline]
+    pub fn spring_force(&self, lift: f64) -> f64 {
+        let p = &self.params;
+        let compression = lift + p.spring_precompression;
+        (p.spring_beta1 * compression + p.spring_beta2) * compression + p.spring_beta3
+    }
+
+    /// d F_s / d y \[N/m\].
+    #[inline]
+    pub fn spring_stiffness(&self, lift: f64) -> f64 {
+        let p = &self.params;
+        2.0 * p.spring_beta1 * (lift + p.spring_precompression) + p.spring_beta2
+    }
+
+    /// LuGre steady-state function g(v) = alpha_0 + alpha_1 exp(-(v/v_s)^2) of eq. (22) \[m\].
+    #[inline]
+    pub fn bristle_limit(&self, velocity: f64) -> f64 {
+        let r = velocity * self.inv_stribeck_velocity;
+        self.params.alpha0 + self.params.alpha1 * (-r * r).exp()
+    }
+
+    /// Bristle rate dz/dt = v - |v| z / g(v), eq. (22) \[m/s\].
+    #[inline]
+    pub fn bristle_rate(&self, velocity: f64, bristle: f64) -> f64 {
+        velocity - velocity.abs() / self.bristle_limit(velocity) * bristle
+    }
+
+    /// Direction and seal deformation coefficients mu_d(v) delta(y), eqs. (15)-(16).
+    #[inline]
+    pub fn friction_coefficient(&self, lift: f64, velocity: f64) -> f64 {
+        let p = &self.params;
+        let mu = if velocity >= 0.0 { p.mu_d_pos } else { p.mu_d_neg };
+        mu * (lift * self.inv_four_x_max).exp()
+    }
+
+    /// d delta / d y divided by delta, eq. (16) \[1/m\].
+    pub fn seal_deformation_gradient(&self) -> f64 {
+        self.inv_four_x_max
+    }
+
+    /// Improved LuGre friction, eq. (14) \[N\], given dz/dt:
+    /// F_f = mu_d(v) delta(y) (sigma_0 z + sigma_1 dz/dt + sigma_2 v).
+    #[inline]
+    pub fn friction_force(&self, lift: f64, velocity: f64, bristle: f64, bristle_rate: f64) -> f64 {
+        let p = &self.params;
+        self.friction_coefficient(lift, velocity) * (p.sigma0 * bristle + p.sigma1 * bristle_rate + p.sigma2 * velocity)
+    }
+
+    /// Forces other than the chamber-C pressure force, eq. (1) without d \[N\]:
+    /// P_B A_B - P_D A_D + m g - F_f - F_s.
+    #[inline]
+    pub fn other_forces(&self, lift: f64, p_b: f64, p_d: f64, friction: f64) -> f64 {
+        let p = &self.params;
+        p_b * p.a_b - p_d * p.a_d + p.m * p.gravity - friction - self.spring_force(lift)
+    }
+
+    /// Net force on the moving parts without the seat reaction, eq. (1) without d \[N\].
+    #[inline]
+    pub fn net_force(&self, s: &PlantState, friction: f64) -> f64 {
+        self.other_forces(s.lift, s.p_b, s.p_d, friction) + s.p_c * self.params.a_c
+    }
+
+    /// The seat (lift 0) and the stroke end hold the valve while the net force
+    /// pushes it into them; otherwise it moves freely.
+    #[inline]
+    pub fn held_by_stop(&self, s: &PlantState, force: f64) -> bool {
+        (s.lift <= 0.0 && s.velocity <= 0.0 && force <= 0.0)
+            || (s.lift >= self.params.stroke_end && s.velocity >= 0.0 && force >= 0.0)
+    }
+
+    /// Pressure rates of chambers B, C, D, eqs. (2)-(9), for the lift rate
+    /// `lift_rate` and real valve opening `x_v` \[Pa/s\]; volumes constant
+    /// (paper, after eq. 4).
+    #[inline]
+    pub fn pressure_rates(&self, s: &PlantState, lift_rate: f64, x_v: f64) -> [f64; 3] {
+        let p = &self.params;
+        let q_b = self.port_b * self.orifice(p.p_l - s.p_b);
+        let q_d = self.port_d * self.orifice(p.p_l - s.p_d);
+        let q_cb = p.c_lb * (s.p_c - s.p_b);
+        let q_cd = p.c_ld * (s.p_c - s.p_d);
+        let q_c = self.valve_flow(x_v, s.p_c);
+        [
+            self.beta_over_v_b * (q_b + q_cb - p.a_b * lift_rate),
+            self.beta_over_v_c * (q_c - q_cb - q_cd - p.a_c * lift_rate),
+            self.beta_over_v_d * (q_d + q_cd + p.a_d * lift_rate),
+        ]
+    }
+
+    /// Acceleration of the moving parts for a net force, 0 while a stop holds them \[m/s^2\].
+    #[inline]
+    pub fn acceleration(&self, s: &PlantState, force: f64) -> f64 {
+        if self.held_by_stop(s, force) {
+            0.0
+        } else {
+            force * self.inv_m
+        }
+    }
+
+    /// Right-hand side of the plant, eqs. (1)-(11), (14)-(17), (22): d/dt of
+    /// every state variable for the real valve opening `x_v` (normalized,
+    /// after the dead band of eq. 13).
+    ///
+    /// Not in the printed equations: the seat and stroke-end stops (no motion
+    /// into them, see [`Model::held_by_stop`]) and the cavitation floor (a
+    /// pressure at P_min cannot fall further).
+    #[inline]
+    pub fn rhs(&self, s: &PlantState, x_v: f64) -> PlantState {
+        let v = s.velocity;
+        let z_rate = self.bristle_rate(v, s.bristle);
+        let force = self.net_force(s, self.friction_force(s.lift, v, s.bristle, z_rate));
+        let held = self.held_by_stop(s, force);
+        let lift_rate = if held { 0.0 } else { v };
+        let [p_b_rate, p_c_rate, p_d_rate] = self.pressure_rates(s, lift_rate, x_v);
+        let p_min = self.params.p_min;
+        let floor = |pressure: f64, rate: f64| if pressure <= p_min && rate < 0.0 { 0.0 } else { rate };
+        PlantState {
+            lift: lift_rate,
+            velocity: if held { 0.0 } else { force * self.inv_m },
+            p_b: floor(s.p_b, p_b_rate),
+            p_c: floor(s.p_c, p_c_rate),
+            p_d: floor(s.p_d, p_d_rate),
+            bristle: if held { 0.0 } else { z_rate },
+        }
     }
 }
 
-/// Flow into chamber C through the proportional valve, eq. (6) \[m^3/s\].
-///
-/// x_v >= 0 connects C to the supply P_h, x_v < 0 to the drain P_l (s(x_v),
-/// eq. 11). The signed root lets oil flow backwards when the pressure drop
-/// reverses, which eq. (6) as printed leaves undefined.
+/// The plant's right-hand side f(state, x_v, params), eqs. (1)-(11),
+/// (14)-(17), (22); see [`Model::rhs`].
 #[inline]
-pub fn valve_flow(x_v: f64, p_c: f64, p: &Params) -> f64 {
-    let drop = if x_v >= 0.0 { p.p_h - p_c } else { p_c - p.p_l };
-    p.c_dc * p.omega * x_v * orifice(drop, p)
+pub fn plant_rhs(s: &PlantState, x_v: f64, model: &Model) -> PlantState {
+    model.rhs(s, x_v)
 }
 
-/// Spring force, eq. (17) \[N\]: beta_1 (y + x_0)^2 + beta_2 (y + x_0) + beta_3.
-#[inline]
-pub fn spring_force(lift: f64, p: &Params) -> f64 {
-    let compression = lift + p.spring_precompression;
-    (p.spring_beta1 * compression + p.spring_beta2) * compression + p.spring_beta3
-}
-
-/// d F_s / d y \[N/m\].
-#[inline]
-pub fn spring_stiffness(lift: f64, p: &Params) -> f64 {
-    2.0 * p.spring_beta1 * (lift + p.spring_precompression) + p.spring_beta2
-}
-
-/// LuGre steady-state function g(v) = alpha_0 + alpha_1 exp(-(v/v_s)^2) of eq. (22) \[m\].
-#[inline]
-pub fn bristle_limit(velocity: f64, p: &Params) -> f64 {
-    let r = velocity / p.stribeck_velocity;
-    p.alpha0 + p.alpha1 * (-r * r).exp()
-}
-
-/// Bristle rate dz/dt = v - |v| z / g(v), eq. (22) \[m/s\].
-#[inline]
-pub fn bristle_rate(velocity: f64, bristle: f64, p: &Params) -> f64 {
-    velocity - velocity.abs() / bristle_limit(velocity, p) * bristle
-}
-
-/// Improved LuGre friction, eqs. (14)-(16) \[N\], given dz/dt:
-/// F_f = mu_d(v) delta(y) (sigma_0 z + sigma_1 dz/dt + sigma_2 v), with the
-/// direction coefficient mu_d (eq. 15) and the seal deformation coefficient
-/// delta = exp(y / (4 x_max)) (eq. 16).
-#[inline]
-pub fn friction_force(lift: f64, velocity: f64, bristle: f64, bristle_rate: f64, p: &Params) -> f64 {
-    let mu = if velocity >= 0.0 { p.mu_d_pos } else { p.mu_d_neg };
-    let delta = (lift / (4.0 * p.x_max)).exp();
-    mu * delta * (p.sigma0 * bristle + p.sigma1 * bristle_rate + p.sigma2 * velocity)
-}
-
-/// Net force on the moving parts without the seat reaction, eq. (1) without d \[N\]:
-/// P_B A_B + P_C A_C - P_D A_D + m g - F_f - F_s.
-#[inline]
-pub fn net_force(s: &PlantState, friction: f64, p: &Params) -> f64 {
-    s.p_b * p.a_b + s.p_c * p.a_c - s.p_d * p.a_d + p.m * p.gravity - friction - spring_force(s.lift, p)
-}
-
-/// The seat (lift 0) and the stroke end hold the valve while the net force
-/// pushes it into them; otherwise it moves freely.
-#[inline]
-pub fn held_by_stop(s: &PlantState, force: f64, p: &Params) -> bool {
-    (s.lift <= 0.0 && s.velocity <= 0.0 && force <= 0.0)
-        || (s.lift >= p.stroke_end && s.velocity >= 0.0 && force >= 0.0)
-}
-
-/// Right-hand side of the plant, eqs. (1)-(11), (14)-(17), (22):
-/// returns d/dt of every state variable for the real valve opening `x_v`
-/// (normalized, after the dead band of eq. 13).
-///
-/// Not in the printed equations: the seat and stroke-end stops (no motion
-/// into them, see [`held_by_stop`]) and the cavitation floor (a pressure at
-/// P_min cannot fall further).
-#[inline]
-pub fn plant_rhs(s: &PlantState, x_v: f64, p: &Params) -> PlantState {
-    let v = s.velocity;
-    let z_rate = bristle_rate(v, s.bristle, p);
-    let friction = friction_force(s.lift, v, s.bristle, z_rate, p);
-    let force = net_force(s, friction, p);
-    let held = held_by_stop(s, force, p);
-    let (lift_rate, acceleration) = if held { (0.0, 0.0) } else { (v, force / p.m) };
-
-    // Eqs. (5), (7)-(9): ports of B and D to P_l, leakage from C.
-    let q_b = p.c_db * p.a_vb * orifice(p.p_l - s.p_b, p);
-    let q_d = p.c_dd * p.a_vd * orifice(p.p_l - s.p_d, p);
-    let q_cb = p.c_lb * (s.p_c - s.p_b);
-    let q_cd = p.c_ld * (s.p_c - s.p_d);
-    let q_c = valve_flow(x_v, s.p_c, p);
-
-    // Eqs. (2)-(4), volumes constant (paper, after eq. 4).
-    let floor = |pressure: f64, rate: f64| if pressure <= p.p_min && rate < 0.0 { 0.0 } else { rate };
-    let p_b_rate = p.beta_e / p.v_b * (q_b + q_cb - p.a_b * lift_rate);
-    let p_c_rate = p.beta_e / p.v_c * (q_c - q_cb - q_cd - p.a_c * lift_rate);
-    let p_d_rate = p.beta_e / p.v_d * (q_d + q_cd + p.a_d * lift_rate);
-
-    PlantState {
-        lift: lift_rate,
-        velocity: acceleration,
-        p_b: floor(s.p_b, p_b_rate),
-        p_c: floor(s.p_c, p_c_rate),
-        p_d: floor(s.p_d, p_d_rate),
-        bristle: if held { 0.0 } else { z_rate },
-    }
-}
-
-/// The plant over one integration substep, with the spool position given at
-/// the substep's start, middle and end (exact samples of the linear spool
-/// dynamics), interpolated quadratically in between, then passed through the
-/// dead band (eq. 13) to give the real opening.
+/// The plant over one integration substep, with the free spool motion given
+/// at the substep's start, middle and end (exact samples of the linear spool
+/// dynamics), interpolated quadratically in between, held at the spool stops
+/// and passed through the dead band (eq. 13) to give the real opening.
 pub(crate) struct PlantOverSubstep<'a> {
-    pub params: &'a Params,
+    pub model: &'a Model,
     pub t0: f64,
     pub h: f64,
-    /// Spool position at t0, t0 + h/2 and t0 + h.
+    /// Free spool position at t0, t0 + h/2 and t0 + h.
     pub spool: [f64; 3],
 }
 
+/// Most split points a substep can have: two roots at each of four levels.
+pub(crate) const MAX_PIECE_BOUNDS: usize = 10;
+
 impl PlantOverSubstep<'_> {
+    /// Coefficients (A, B, C) of the spool interpolant A s^2 + B s + C, s = (t - t0)/h.
+    #[inline]
+    fn spool_polynomial(&self) -> (f64, f64, f64) {
+        let [a, m, b] = self.spool;
+        (2.0 * a - 4.0 * m + 2.0 * b, -3.0 * a + 4.0 * m - b, a)
+    }
+
     #[inline]
     fn opening_at(&self, t: f64) -> f64 {
-        let [a, m, b] = self.spool;
+        let (qa, qb, qc) = self.spool_polynomial();
         let s = (t - self.t0) / self.h;
-        // Lagrange interpolation through s = 0, 1/2, 1.
-        let spool = a * (2.0 * s - 1.0) * (s - 1.0) + m * 4.0 * s * (1.0 - s) + b * s * (2.0 * s - 1.0);
-        dead_band(spool, self.params)
+        let p = self.model.params();
+        dead_band(((qa * s + qb) * s + qc).clamp(-p.spool_limit, p.spool_limit), p)
+    }
+
+    /// Fractions of the substep, in increasing order, where the spool reaches
+    /// a stop or an edge of the dead band, plus 0 and 1. The opening has a
+    /// kink there that would cost the integrator its order, so each piece
+    /// between them is integrated separately. Returns the count of entries.
+    #[inline]
+    pub(crate) fn smooth_pieces(&self, bounds: &mut [f64; MAX_PIECE_BOUNDS]) -> usize {
+        let (qa, qb, qc) = self.spool_polynomial();
+        let p = self.model.params();
+        let mut n = 1;
+        bounds[0] = 0.0;
+        for edge in [-p.spool_limit, p.dead_band_neg, p.dead_band_pos, p.spool_limit] {
+            let c = qc - edge;
+            let mut push = |s: f64| {
+                if s > 1e-9 && s < 1.0 - 1e-9 {
+                    bounds[n] = s;
+                    n += 1;
+                }
+            };
+            if qa.abs() < 1e-12 * (qb.abs() + c.abs() + 1.0) {
+                if qb != 0.0 {
+                    push(-c / qb);
+                }
+            } else {
+                let disc = qb * qb - 4.0 * qa * c;
+                if disc >= 0.0 {
+                    // Numerically stable roots of qa s^2 + qb s + c.
+                    let q = -0.5 * (qb + disc.sqrt().copysign(qb));
+                    push(q / qa);
+                    if q != 0.0 {
+                        push(c / q);
+                    }
+                }
+            }
+        }
+        bounds[1..n].sort_unstable_by(f64::total_cmp);
+        bounds[n] = 1.0;
+        n + 1
     }
 }
 
 impl OdeSystem<STATE_DIM> for PlantOverSubstep<'_> {
     #[inline]
     fn derivative(&self, t: f64, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
-        plant_rhs(&PlantState::from_array(x), self.opening_at(t), self.params).to_array()
+        self.model.rhs(&PlantState::from_array(x), self.opening_at(t)).to_array()
     }
 }
 

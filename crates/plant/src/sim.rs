@@ -11,7 +11,7 @@ use crate::error::{require_finite, Error, Result};
 use crate::metrics::{CycleAccumulator, CycleMetrics};
 use crate::ode::Method;
 use crate::params::Params;
-use crate::plant::{project_onto_stops, PlantOverSubstep, PlantState};
+use crate::plant::{project_onto_stops, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS};
 use crate::reference::LiftSchedule;
 use crate::sensors::{Readings, SensorConfig, Sensors};
 use crate::valve::ProportionalValve;
@@ -35,7 +35,12 @@ pub struct SimConfig {
 
 impl Default for SimConfig {
     fn default() -> Self {
-        Self { method: Method::Rk4, substeps: DEFAULT_SUBSTEPS, seed: 0, sensors: SensorConfig::default() }
+        Self {
+            method: Method::Rk4,
+            substeps: DEFAULT_SUBSTEPS,
+            seed: 0,
+            sensors: SensorConfig::default(),
+        }
     }
 }
 
@@ -66,7 +71,7 @@ pub struct TickReport {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClosedLoop {
     /// The plant's true parameters (the controller holds its nominal set).
-    params: Params,
+    model: Model,
     config: SimConfig,
     schedule: LiftSchedule,
     controller: AnyController,
@@ -81,7 +86,7 @@ pub struct ClosedLoop {
 
 impl ClosedLoop {
     pub fn new(params: Params, controller: AnyController, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
-        params.validate()?;
+        let model = Model::new(params)?;
         if config.substeps == 0 {
             return Err(Error::InvalidInput { name: "substeps", value: 0.0, allowed: "an integer >= 1" });
         }
@@ -93,7 +98,7 @@ impl ClosedLoop {
             cycle: CycleAccumulator::new(schedule.cycle_at(0.0)),
             tick: 0,
             failure: None,
-            params,
+            model,
             config,
             schedule,
             controller,
@@ -102,8 +107,8 @@ impl ClosedLoop {
 
     /// Back to the start: plant at rest, controller reset, noise reseeded.
     pub fn reset(&mut self, seed: u64) {
-        self.state = PlantState::at_rest(&self.params);
-        self.valve = ProportionalValve::new(&self.params, self.config.substeps);
+        self.state = PlantState::at_rest(self.model.params());
+        self.valve = ProportionalValve::new(self.model.params(), self.config.substeps);
         self.sensors.reseed(seed);
         self.controller.reset();
         self.tick = 0;
@@ -112,7 +117,7 @@ impl ClosedLoop {
     }
 
     pub fn params(&self) -> &Params {
-        &self.params
+        self.model.params()
     }
     pub fn config(&self) -> &SimConfig {
         &self.config
@@ -150,7 +155,7 @@ impl ClosedLoop {
         let t = self.time();
         let readings = self.sensors.sample(&self.state, self.valve.spool);
         let baseline = self.controller.command(t, &readings, &self.schedule);
-        let command = (baseline + residual).clamp(-self.params.spool_limit, self.params.spool_limit);
+        let command = (baseline + residual).clamp(-self.model.params().spool_limit, self.model.params().spool_limit);
         if !command.is_finite() {
             return self.fail(format!("controller returned a non-finite command {baseline} from readings {readings:?}"));
         }
@@ -159,13 +164,17 @@ impl ClosedLoop {
         let h = self.dt / self.config.substeps as f64;
         let mut landing: Option<f64> = None;
         for _ in 0..self.config.substeps {
-            let spool_start = self.valve.spool;
-            let spool_mid = self.valve.advance_half_substep();
-            let spool_end = self.valve.advance_half_substep();
-            let ode = PlantOverSubstep { params: &self.params, t0: 0.0, h, spool: [spool_start, spool_mid, spool_end] };
+            let spool = self.valve.advance_substep();
+            let ode = PlantOverSubstep { model: &self.model, t0: 0.0, h, spool };
             let before = self.state;
-            let mut after = PlantState::from_array(&self.config.method.step(&ode, 0.0, &before.to_array(), h));
-            if let Some(v) = project_onto_stops(&before, &mut after, &self.params) {
+            let mut bounds = [0.0; MAX_PIECE_BOUNDS];
+            let pieces = ode.smooth_pieces(&mut bounds);
+            let mut x = before.to_array();
+            for w in bounds[..pieces].windows(2) {
+                x = self.config.method.step(&ode, w[0] * h, &x, (w[1] - w[0]) * h);
+            }
+            let mut after = PlantState::from_array(&x);
+            if let Some(v) = project_onto_stops(&before, &mut after, self.model.params()) {
                 landing = Some(landing.map_or(v, |w| w.max(v)));
             }
             self.state = after;

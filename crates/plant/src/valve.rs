@@ -43,8 +43,8 @@ pub fn dead_zone_inverse(x_v: f64, p: &Params) -> f64 {
 fn spool_transition(w: f64, zeta: f64, h: f64) -> [[f64; 2]; 2] {
     let a = [[0.0, 1.0], [-w * w, -2.0 * zeta * w]];
     let norm = (w * w + 2.0 * zeta * w + 1.0) * h;
-    let squarings = norm.log2().ceil().max(0.0) as u32 + 4;
-    let hs = h / f64::from(2u32.pow(squarings));
+    let squarings = norm.log2().ceil().clamp(0.0, 60.0) as i32 + 4;
+    let hs = h / 2f64.powi(squarings);
     let mul = |x: [[f64; 2]; 2], y: [[f64; 2]; 2]| -> [[f64; 2]; 2] {
         std::array::from_fn(|i| std::array::from_fn(|j| x[i][0] * y[0][j] + x[i][1] * y[1][j]))
     };
@@ -79,8 +79,8 @@ pub struct ProportionalValve {
 
 impl ProportionalValve {
     /// A valve at rest (spool centred, every pending command 0) for control
-    /// period `dt` split into `substeps`. The dead time is rounded to whole
-    /// control ticks, since commands change only once per tick.
+    /// ticks split into `substeps` integration substeps. The dead time is
+    /// rounded to whole control ticks, since commands change only once per tick.
     pub fn new(p: &Params, substeps: usize) -> Self {
         let dt = p.control_period();
         let delay_ticks = (p.valve_dead_time / dt).round() as usize;
@@ -108,20 +108,32 @@ impl ProportionalValve {
         };
     }
 
-    /// Advances the spool by half a substep (exact for the linear dynamics,
-    /// then the spool stops at +-limit) and returns the new position.
+    /// Spool positions at the start, middle and end of the next integration substep, following the linear dynamics exactly
+    /// without the stops; then commits the end state, at the stop (velocity 0)
+    /// if the free motion reached it. Commands never exceed the stops, so a
+    /// spool that reaches a stop stays there until the command falls back,
+    /// and the interpolant clamped to the stops (see
+    /// [`crate::plant::PlantOverSubstep`]) is the true motion.
     #[inline]
-    pub fn advance_half_substep(&mut self) -> f64 {
+    pub fn advance_substep(&mut self) -> [f64; 3] {
         let [[a, b], [c, d]] = self.half_step;
-        let e = self.spool - self.active_command;
-        let ev = self.spool_velocity;
-        self.spool = self.active_command + a * e + b * ev;
-        self.spool_velocity = c * e + d * ev;
-        if self.spool.abs() >= self.limit {
-            self.spool = self.spool.clamp(-self.limit, self.limit);
-            self.spool_velocity = 0.0;
+        let u = self.active_command;
+        let half = |(x, v): (f64, f64)| (u + a * (x - u) + b * v, c * (x - u) + d * v);
+        let start = (self.spool, self.spool_velocity);
+        let mid = half(start);
+        let end = half(mid);
+        if end.0.abs() >= self.limit || mid.0.abs() >= self.limit {
+            self.spool = end.0.clamp(-self.limit, self.limit);
+            self.spool_velocity = if end.0.abs() >= self.limit { 0.0 } else { end.1 };
+        } else {
+            (self.spool, self.spool_velocity) = end;
         }
-        self.spool
+        [start.0, mid.0, end.0]
+    }
+
+    /// The spool stops \[opening units\].
+    pub fn limit(&self) -> f64 {
+        self.limit
     }
 }
 
@@ -175,8 +187,8 @@ mod tests {
         let step = 5.0;
         for tick in 0..2000 {
             valve.push_command(step);
-            for _ in 0..2 * substeps {
-                valve.advance_half_substep();
+            for _ in 0..substeps {
+                valve.advance_substep();
             }
             let t = (tick + 1) as f64 * dt;
             let t_moving = t - delay_ticks as f64 * dt;
@@ -196,8 +208,7 @@ mod tests {
         let mut valve = ProportionalValve::new(&p, 1);
         for _ in 0..5000 {
             valve.push_command(100.0);
-            valve.advance_half_substep();
-            valve.advance_half_substep();
+            valve.advance_substep();
             assert!(valve.spool <= p.spool_limit);
         }
         assert_eq!(valve.spool, p.spool_limit);

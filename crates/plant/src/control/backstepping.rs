@@ -14,7 +14,7 @@ use super::observer::{Observer, ObserverGains};
 use super::Controller;
 use crate::metrics::HalfLiftCrossings;
 use crate::params::Params;
-use crate::plant::{bristle_rate, friction_force, orifice, spring_force, spring_stiffness};
+use crate::plant::{Model, PlantState};
 use crate::reference::{CycleAt, LiftSchedule};
 use crate::sensors::Readings;
 use crate::valve::{dead_band, dead_zone_inverse, opening_range};
@@ -128,7 +128,7 @@ const SEATED_LIFT: f64 = 1e-5;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Backstepping {
     pub config: BacksteppingConfig,
-    nominal: Params,
+    nominal: Model,
     dt: f64,
     observer: Observer,
     /// Integral flow error e_f \[cm^3\], eq. (45), reset every cycle.
@@ -142,13 +142,13 @@ pub struct Backstepping {
 
 impl Backstepping {
     pub fn new(config: BacksteppingConfig, nominal: Params) -> crate::Result<Self> {
-        nominal.validate()?;
+        let model = Model::new(nominal)?;
         config.gains.validate()?;
         Ok(Self {
             config,
             dt: nominal.control_period(),
             observer: Observer::new(config.observer, &nominal),
-            nominal,
+            nominal: model,
             integral_flow_error: 0.0,
             previous_command: 0.0,
             measured_delay_deg: 0.0,
@@ -168,8 +168,9 @@ impl Backstepping {
         Ok(())
     }
 
+    /// The controller's nominal parameters.
     pub fn nominal(&self) -> &Params {
-        &self.nominal
+        self.nominal.params()
     }
 
     pub fn observer(&self) -> &Observer {
@@ -199,7 +200,7 @@ impl Backstepping {
 
 impl Controller for Backstepping {
     fn reset(&mut self) {
-        self.observer = Observer::new(self.config.observer, &self.nominal);
+        self.observer = Observer::new(self.config.observer, self.nominal.params());
         self.integral_flow_error = 0.0;
         self.previous_command = 0.0;
         self.measured_delay_deg = 0.0;
@@ -208,7 +209,8 @@ impl Controller for Backstepping {
     }
 
     fn command(&mut self, t: f64, r: &Readings, schedule: &LiftSchedule) -> f64 {
-        let p = self.nominal;
+        let model = self.nominal;
+        let p = *model.params();
         let g = self.config.gains;
         let cycle = schedule.cycle_at(t);
         if self.cycle.map(|c| c.index) != Some(cycle.index) {
@@ -220,7 +222,7 @@ impl Controller for Backstepping {
         }
         self.crossings.observe(t, r.lift);
         let opening = dead_band(r.spool, &p);
-        self.observer.update(r, opening, &p, self.dt);
+        self.observer.update(r, opening, &model, self.dt);
         let obs = self.observer;
         let v = obs.velocity;
         let a = obs.acceleration;
@@ -234,10 +236,10 @@ impl Controller for Backstepping {
         let z1 = r.lift - x1d.lift;
         let z1_rate = v - x1d.velocity;
         let z2 = z1_rate + k1 * z1; // z_2 = x2^ - x_2eq, x_2eq = x1d'' - k1 z1
-        let z_rate = bristle_rate(v, obs.bristle, &p);
-        let friction = friction_force(r.lift, v, obs.bristle, z_rate, &p);
+        let z_rate = model.bristle_rate(v, obs.bristle);
+        let friction = model.friction_force(r.lift, v, obs.bristle, z_rate);
         // Forces other than P_C A_C (eq. 30's bracket; m g kept from eq. 1).
-        let other = r.p_b * p.a_b - r.p_d * p.a_d + p.m * p.gravity - friction - spring_force(r.lift, &p);
+        let other = model.other_forces(r.lift, r.p_b, r.p_d, friction);
         let mut alpha2 = (p.m * (x1d.acceleration - k1 * z1_rate) - other) / p.a_c - k2 * z2;
         let resting = x1d.lift == 0.0 && x1d.velocity == 0.0 && obs.lift <= SEATED_LIFT;
         if resting {
@@ -247,12 +249,11 @@ impl Controller for Backstepping {
         // Computable part of d alpha_2 / dt, eq. (39): chain rule through the
         // reference, the model of eq. (22) for dP_B/dt, dP_D/dt, and x2^' = a^.
         // The friction derivative keeps the bristle and viscous terms.
-        let p_b_rate = p.beta_e / p.v_b * (p.c_db * p.a_vb * orifice(p.p_l - r.p_b, &p) + p.c_lb * (r.p_c - r.p_b) - p.a_b * v);
-        let p_d_rate = p.beta_e / p.v_d * (p.c_dd * p.a_vd * orifice(p.p_l - r.p_d, &p) + p.c_ld * (r.p_c - r.p_d) + p.a_d * v);
-        let mu = if v >= 0.0 { p.mu_d_pos } else { p.mu_d_neg };
-        let delta = (r.lift / (4.0 * p.x_max)).exp();
-        let friction_rate = mu * delta * (p.sigma0 * z_rate + p.sigma2 * a) + friction * v / (4.0 * p.x_max);
-        let other_rate = p_b_rate * p.a_b - p_d_rate * p.a_d - friction_rate - spring_stiffness(r.lift, &p) * v;
+        let measured = PlantState { lift: r.lift, velocity: v, p_b: r.p_b, p_c: r.p_c, p_d: r.p_d, bristle: obs.bristle };
+        let [p_b_rate, _, p_d_rate] = model.pressure_rates(&measured, v, opening);
+        let friction_rate = model.friction_coefficient(r.lift, v) * (p.sigma0 * z_rate + p.sigma2 * a)
+            + friction * v * model.seal_deformation_gradient();
+        let other_rate = p_b_rate * p.a_b - p_d_rate * p.a_d - friction_rate - model.spring_stiffness(r.lift) * v;
         let z1_accel = a - x1d.acceleration;
         let alpha2_rate = (p.m * (x1d.jerk - k1 * z1_accel) - other_rate) / p.a_c - k2 * (z1_accel + k1 * z1_rate);
 
@@ -263,8 +264,7 @@ impl Controller for Backstepping {
             + p.c_ld * (r.p_c - r.p_d)
             + p.a_c * v;
         let drop = if flow_needed >= 0.0 { p.p_h - r.p_c } else { r.p_c - p.p_l };
-        let flow_per_opening = p.c_dc * p.omega * orifice(drop.max(p.laminar_dp), &p);
-        let x_va = flow_needed / flow_per_opening;
+        let x_va = flow_needed / model.valve_flow_per_opening(drop);
         let x_vs = -(g.kvs1 + g.kvs2) / PA_PER_MPA * z3;
         let x_vc = if self.config.integral_flow { -g.kvc * self.integral_flow_error } else { 0.0 };
         let (lo, hi) = opening_range(&p);

@@ -17,7 +17,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::params::Params;
-use crate::plant::{bristle_limit, bristle_rate, friction_force, held_by_stop, net_force, valve_flow, PlantState};
+use crate::plant::{Model, PlantState};
 use crate::sensors::Readings;
 
 /// Observer bandwidths (assumed: the paper gives no sigma_i or eps).
@@ -68,9 +68,10 @@ impl Observer {
     /// One explicit step of length `dt` from the readings and the measured
     /// real valve opening.
     #[inline]
-    pub fn update(&mut self, r: &Readings, opening: f64, p: &Params, dt: f64) {
+    pub fn update(&mut self, r: &Readings, opening: f64, model: &Model, dt: f64) {
         let wo = self.gains.lift_bandwidth;
         let wp = self.gains.pressure_bandwidth;
+        // The measured state, with the observer's velocity and bristle.
         let estimate = PlantState {
             lift: r.lift,
             velocity: self.velocity,
@@ -79,21 +80,19 @@ impl Observer {
             p_d: r.p_d,
             bristle: self.bristle,
         };
-        let z_rate = bristle_rate(self.velocity, self.bristle, p);
-        let force = net_force(&estimate, friction_force(r.lift, self.velocity, self.bristle, z_rate, p), p);
-        let seated = PlantState { lift: self.lift, ..estimate };
-        self.acceleration = if held_by_stop(&seated, force, p) { 0.0 } else { force / p.m };
+        let z_rate = model.bristle_rate(self.velocity, self.bristle);
+        let force = model.net_force(&estimate, model.friction_force(r.lift, self.velocity, self.bristle, z_rate));
+        self.acceleration = model.acceleration(&PlantState { lift: self.lift, ..estimate }, force);
+        let [_, p_c_model, _] = model.pressure_rates(&estimate, self.velocity, opening);
 
         let e1 = r.lift - self.lift;
-        let bristle_target = bristle_limit(self.velocity, p).copysign(self.velocity);
-        let bristle_decay = (-self.velocity.abs() / bristle_limit(self.velocity, p) * dt).exp();
-        self.bristle = bristle_target + (self.bristle - bristle_target) * bristle_decay;
+        let g = model.bristle_limit(self.velocity);
+        let bristle_target = g.copysign(self.velocity);
+        self.bristle = bristle_target + (self.bristle - bristle_target) * (-self.velocity.abs() / g * dt).exp();
         self.lift += dt * (self.velocity + 2.0 * wo * e1);
         self.velocity += dt * (self.acceleration + wo * wo * e1);
 
         let e4 = r.p_c - self.p_c;
-        let p_c_model = p.beta_e / p.v_c
-            * (valve_flow(opening, r.p_c, p) - p.c_lb * (r.p_c - r.p_b) - p.c_ld * (r.p_c - r.p_d) - p.a_c * self.velocity);
         self.p_c += dt * (p_c_model + self.matched_disturbance + 2.0 * wp * e4);
         self.matched_disturbance += dt * wp * wp * e4;
     }
@@ -109,6 +108,7 @@ mod tests {
     #[test]
     fn converges_on_a_constant_matched_disturbance() {
         let p = Params::default();
+        let model = Model::new(p).unwrap();
         let mut obs = Observer::new(ObserverGains::default(), &p);
         let dt = p.control_period();
         let d4 = 2.0e8; // Pa/s
@@ -116,10 +116,9 @@ mod tests {
         let mut p_c: f64 = p.p_l;
         for _ in 0..5000 {
             let r = Readings { lift: 0.0, p_b: p.p_l, p_c, p_d: p.p_l, spool: 0.0 };
-            obs.update(&r, opening, &p, dt);
-            let model = p.beta_e / p.v_c
-                * (valve_flow(opening, p_c, &p) - p.c_lb * (p_c - p.p_l) - p.c_ld * (p_c - p.p_l));
-            p_c += dt * (model + d4);
+            obs.update(&r, opening, &model, dt);
+            let state = PlantState { p_c, ..PlantState::at_rest(&p) };
+            p_c += dt * (model.pressure_rates(&state, 0.0, opening)[1] + d4);
         }
         assert!((obs.matched_disturbance - d4).abs() < 1e-3 * d4, "x7^ = {}", obs.matched_disturbance);
         assert!(p_c > p.p_l && p_c < 1.0e6, "P_C = {p_c}");
@@ -130,11 +129,13 @@ mod tests {
     #[test]
     fn velocity_estimate_tracks_a_moving_valve() {
         let mut p = Params::default();
-        // Free motion driven by a known force balance: spring and friction
-        // are in the observer model, so feed the pressure that cancels them.
-        p.sigma0 = 0.0;
+        // Free motion driven by a known force balance: the spring is in the
+        // observer model, so feed the pressure that moves the valve as wanted;
+        // friction is made negligible (sigma_0 must stay positive).
+        p.sigma0 = 1e-9;
         p.sigma1 = 0.0;
         p.sigma2 = 0.0;
+        let model = Model::new(p).unwrap();
         let mut obs = Observer::new(ObserverGains::default(), &p);
         let dt = p.control_period();
         let (amp, w) = (0.005, 300.0);
@@ -145,10 +146,10 @@ mod tests {
             let accel = -amp * w * w * (w * t).sin();
             let state = PlantState { lift, velocity: 0.0, p_b: p.p_l, p_c: 0.0, p_d: p.p_l, bristle: 0.0 };
             // P_C that produces the true acceleration under the model.
-            let other = net_force(&state, 0.0, &p);
+            let other = model.net_force(&state, 0.0);
             let p_c = (p.m * accel - other) / p.a_c;
             let r = Readings { lift, p_b: p.p_l, p_c, p_d: p.p_l, spool: 0.0 };
-            obs.update(&r, 0.0, &p, dt);
+            obs.update(&r, 0.0, &model, dt);
             if k > 2000 {
                 worst = worst.max((obs.velocity - amp * w * (w * (t + dt)).cos()).abs());
             }

@@ -1,0 +1,89 @@
+//! Choice of the plant integrator by measured accuracy and cost.
+//!
+//! Reference: RK4 with 256 substeps per 20 us tick. Over one full engine
+//! cycle at 1200 r/min and 12 mm under closed-loop BIF control, the default
+//! integrator must keep the lift within 1 um RMS and P_C within 1 kPa RMS.
+//! Two comparisons are made:
+//! * closed loop: both runs close the loop with BIF, so they differ by the
+//!   integrator *and* by how the controller reacts to the difference;
+//! * replay: the reference run's valve commands are fed open loop to the
+//!   integrator under test, which isolates the integration error along the
+//!   closed-loop trajectory.
+//!
+//! The paper's gains make BIF switch hard on tiny differences (it is close to
+//! the sampled-loop stability limit, README "Valve lag"), so the closed-loop
+//! P_C difference does not converge with the substep count (it stays at
+//! several kPa even between 256 and 512 substeps); it is printed, not
+//! asserted. The lift criterion is asserted for both comparisons, P_C for the
+//! replay.
+
+use fvvha_plant::sim::DEFAULT_SUBSTEPS;
+use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory};
+
+const CYCLE_TICKS: u64 = 5000; // 100 ms at 50 kHz
+
+fn closed_loop(kind: ControllerKind, substeps: usize) -> ClosedLoop {
+    let p = Params::default();
+    let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
+    let controller = AnyController::paper(kind, p).unwrap();
+    ClosedLoop::new(p, controller, schedule, SimConfig { substeps, ..SimConfig::default() }).unwrap()
+}
+
+fn rms(a: &[f64], b: &[f64]) -> f64 {
+    (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+}
+
+fn bif_cycle(substeps: usize) -> Trajectory {
+    let mut sim = closed_loop(ControllerKind::Bif, substeps);
+    let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
+    sim.run(CYCLE_TICKS, Some(&mut t)).unwrap();
+    t
+}
+
+/// (lift RMS \[m\], P_C RMS \[Pa\]) of replaying `reference`'s commands with `substeps`.
+fn replay_error(reference: &Trajectory, substeps: usize) -> (f64, f64) {
+    let mut sim = closed_loop(ControllerKind::None, substeps);
+    let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
+    for &u in &reference.command {
+        t.record(&sim.tick(u).unwrap());
+    }
+    (rms(&t.lift, &reference.lift), rms(&t.p_c, &reference.p_c))
+}
+
+/// Largest step for which RK4 is stable on the stiffest mode, the chamber-B
+/// port in its laminar region: lambda = beta_e / V_B * C_dB A_vB * d(orifice)/d(dP)
+/// at dP = 0, and RK4's stability interval on the negative real axis is 2.785.
+fn rk4_stable_step(p: &Params) -> f64 {
+    let slope_at_zero = 1.25 * (2.0 / p.rho * p.laminar_dp).sqrt() / p.laminar_dp;
+    let lambda = p.beta_e / p.v_b * p.c_db * p.a_vb * slope_at_zero;
+    2.785 / lambda
+}
+
+#[test]
+fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() {
+    let p = Params::default();
+    let reference = bif_cycle(256);
+    let chosen = bif_cycle(DEFAULT_SUBSTEPS);
+    let closed_lift = rms(&chosen.lift, &reference.lift);
+    let closed_pc = rms(&chosen.p_c, &reference.p_c);
+    let (replay_lift, replay_pc) = replay_error(&reference, DEFAULT_SUBSTEPS);
+    println!(
+        "RK4 x{DEFAULT_SUBSTEPS}: closed loop lift {:.3} um, P_C {:.2} kPa; replay lift {:.3} um, P_C {:.3} kPa",
+        closed_lift * 1e6,
+        closed_pc * 1e-3,
+        replay_lift * 1e6,
+        replay_pc * 1e-3
+    );
+    assert!(closed_lift < 1e-6, "closed-loop lift RMS {closed_lift} m");
+    assert!(replay_lift < 1e-6, "replay lift RMS {replay_lift} m");
+    assert!(replay_pc < 1e3, "replay P_C RMS {replay_pc} Pa");
+
+    // Cheapest: one substep fewer is unstable on the port mode (it rings
+    // instead of decaying), and fewer still also misses the accuracy.
+    let dt = p.control_period();
+    assert!(dt / DEFAULT_SUBSTEPS as f64 <= rk4_stable_step(&p));
+    assert!(dt / (DEFAULT_SUBSTEPS - 1) as f64 > rk4_stable_step(&p));
+    let (lift4, pc4) = replay_error(&reference, DEFAULT_SUBSTEPS / 2);
+    println!("RK4 x{}: replay lift {:.3} um, P_C {:.3} kPa", DEFAULT_SUBSTEPS / 2, lift4 * 1e6, pc4 * 1e-3);
+    assert!(lift4 > 1e-6 || pc4 > 1e3, "half the substeps would also do: {lift4} m, {pc4} Pa");
+}

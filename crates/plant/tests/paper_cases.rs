@@ -1,0 +1,138 @@
+//! The paper's results (section 5) checked on the real simulation. Where the
+//! simulation disagrees with the paper the test states what it measures and
+//! the README explains why (section "Paper cases").
+
+use std::sync::OnceLock;
+
+use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::{ControllerKind, CycleMetrics, Params, SimConfig};
+
+struct Run {
+    case: Case,
+    kind: ControllerKind,
+    cycles: Vec<CycleMetrics>,
+}
+
+fn runs() -> &'static [Run] {
+    static RUNS: OnceLock<Vec<Run>> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        let jobs: Vec<(Case, ControllerKind)> = Case::paper_cases()
+            .into_iter()
+            .flat_map(|case| PAPER_CONTROLLERS.map(|kind| (case.clone(), kind)))
+            .collect();
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = jobs
+                .into_iter()
+                .map(|(case, kind)| {
+                    scope.spawn(move || {
+                        let cycles = case.run(kind, &Params::default(), SimConfig::default()).unwrap();
+                        Run { case, kind, cycles }
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        })
+    })
+}
+
+fn cycles(name: &str, lift: f64, kind: ControllerKind) -> &'static [CycleMetrics] {
+    let run = runs()
+        .iter()
+        .find(|r| r.case.name == name && r.kind == kind && (r.case.cycles[0].max_lift - lift).abs() < 1e-9)
+        .unwrap_or_else(|| panic!("no run {name} {lift} {kind:?}"));
+    &run.cycles
+}
+
+fn worst(cycles: &[CycleMetrics], f: fn(&CycleMetrics) -> f64) -> f64 {
+    cycles.iter().map(f).fold(0.0, f64::max)
+}
+
+fn mean_rms(cycles: &[CycleMetrics]) -> f64 {
+    (cycles.iter().map(|c| c.rms_error.powi(2)).sum::<f64>() / cycles.len() as f64).sqrt()
+}
+
+const CASE1_LIFTS: [f64; 4] = [0.012, 0.010, 0.008, 0.005];
+
+#[test]
+fn bif_tracks_12_mm_at_1200_rpm_within_1_mm_and_seats_softly() {
+    let bif = cycles("case1", 0.012, ControllerKind::Bif);
+    assert_eq!(bif.len(), 5);
+    assert!(worst(bif, |c| c.max_abs_error) <= 1.0e-3, "max error {}", worst(bif, |c| c.max_abs_error));
+    assert!(bif.iter().all(|c| c.landed), "the valve seats every cycle");
+    assert!(worst(bif, |c| c.seating_velocity) <= 0.5, "seating {}", worst(bif, |c| c.seating_velocity));
+}
+
+#[test]
+fn backstepping_beats_pid_and_pid_lags_most_at_every_case1_lift() {
+    for lift in CASE1_LIFTS {
+        let pid = cycles("case1", lift, ControllerKind::Pid);
+        let pid_delay = pid.iter().map(|c| c.delay_deg.unwrap().abs()).fold(0.0, f64::max);
+        let pid_opening = pid.iter().map(|c| c.opening_delay_deg.unwrap()).fold(f64::INFINITY, f64::min);
+        for kind in [ControllerKind::Bif, ControllerKind::NoBif] {
+            let c = cycles("case1", lift, kind);
+            let (max, rms) = (worst(c, |m| m.max_abs_error), mean_rms(c));
+            assert!(max * 10.0 < worst(pid, |m| m.max_abs_error), "{lift} {kind:?}: max {max}");
+            assert!(rms * 10.0 < mean_rms(pid), "{lift} {kind:?}: rms {rms}");
+            let delay = c.iter().map(|m| m.delay_deg.unwrap().abs()).fold(0.0, f64::max);
+            let opening = c.iter().map(|m| m.opening_delay_deg.unwrap()).fold(f64::NEG_INFINITY, f64::max);
+            assert!(pid_delay > delay + 5.0, "{lift} {kind:?}: |delay| {delay} vs PID {pid_delay}");
+            assert!(pid_opening > opening + 5.0, "{lift} {kind:?}: opening delay {opening} vs PID {pid_opening}");
+        }
+    }
+}
+
+/// The paper finds BIF better than noBIF at every lift. In this simulation
+/// the two are equal to within 0.01 mm at every lift (both about 0.02 mm):
+/// the valve that the paper's gains need (README "Valve lag") has almost no
+/// amplitude delay for the integral-flow term to compensate, and the
+/// difference left changes sign with rounding-level changes, so no ordering
+/// is asserted; what is asserted is that they stay that close.
+#[test]
+fn bif_and_nobif_are_within_a_hundredth_of_a_millimetre() {
+    for lift in CASE1_LIFTS {
+        let bif = cycles("case1", lift, ControllerKind::Bif);
+        let nobif = cycles("case1", lift, ControllerKind::NoBif);
+        let (b, n) = (worst(bif, |c| c.max_abs_error), worst(nobif, |c| c.max_abs_error));
+        assert!((b - n).abs() < 1e-5, "{lift}: BIF {b} noBIF {n}");
+        assert!((mean_rms(bif) - mean_rms(nobif)).abs() < 1e-5, "{lift}: RMS");
+    }
+}
+
+#[test]
+fn bif_at_120_rpm_stays_below_3_mm() {
+    let bif = cycles("case2", 0.012, ControllerKind::Bif);
+    assert!(worst(bif, |c| c.max_abs_error) < 3e-3);
+    assert!(bif.iter().all(|c| c.rpm == 120.0));
+}
+
+/// Splits measured cycles into blocks of constant (rpm, lift).
+fn blocks(cycles: &[CycleMetrics]) -> Vec<&[CycleMetrics]> {
+    cycles
+        .chunk_by(|a, b| a.rpm == b.rpm && a.max_lift == b.max_lift)
+        .collect()
+}
+
+#[test]
+fn transient_cases_stay_bounded_and_settle_after_each_change() {
+    for name in ["case3", "case4"] {
+        let lift = 0.012;
+        let bif = cycles(name, lift, ControllerKind::Bif);
+        assert!(worst(bif, |c| c.max_abs_error) < 1e-3, "{name} bounded");
+        let blocks = blocks(bif);
+        assert!(blocks.len() >= 3, "{name}: {} blocks", blocks.len());
+        for (i, block) in blocks.iter().enumerate().skip(1) {
+            let first = block.first().unwrap().max_abs_error;
+            let last = block.last().unwrap().max_abs_error;
+            // Errors never grow within a block; a 1 um tolerance covers
+            // cycle-to-cycle jitter where the change causes no transient.
+            assert!(last <= first + 1e-6, "{name} block {i}: first {first}, last {last}");
+        }
+    }
+    // A change of engine speed invalidates the delay measured in crank
+    // degrees: the first cycle after it is clearly worse, then it recovers.
+    for block in blocks(cycles("case4", 0.012, ControllerKind::Bif)).iter().skip(1) {
+        let first = block.first().unwrap().max_abs_error;
+        let last = block.last().unwrap().max_abs_error;
+        assert!(last < 0.8 * first, "case4: first {first}, last {last}");
+    }
+}
