@@ -23,8 +23,23 @@ fn bench_ticks(c: &mut Criterion) {
         ("nobif_rk4x8", ControllerKind::NoBif, default),
         ("pid_rk4x8", ControllerKind::Pid, default),
         ("none_rk4x8", ControllerKind::None, default),
-        ("bif_rk4x16", ControllerKind::Bif, SimConfig { substeps: 16, ..default }),
-        ("bif_heun_x16", ControllerKind::Bif, SimConfig { method: Method::Heun, substeps: 16, ..default }),
+        (
+            "bif_rk4x16",
+            ControllerKind::Bif,
+            SimConfig {
+                substeps: 16,
+                ..default
+            },
+        ),
+        (
+            "bif_heun_x16",
+            ControllerKind::Bif,
+            SimConfig {
+                method: Method::Heun,
+                substeps: 16,
+                ..default
+            },
+        ),
     ];
     for (name, kind, config) in cases {
         let mut sim = closed_loop(kind, config);

@@ -38,7 +38,15 @@ fn main() {
         let delay = r.delay_deg.map_or("-".to_string(), |d| format!("{d:.2}"));
         println!(
             "| {} | {:.0} | {:.0} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} |",
-            r.case, r.rpm, r.lift_mm, r.controller, r.max_abs_error_mm, r.rms_error_mm, r.overshoot_mm, r.seating_velocity_m_s, delay
+            r.case,
+            r.rpm,
+            r.lift_mm,
+            r.controller,
+            r.max_abs_error_mm,
+            r.rms_error_mm,
+            r.overshoot_mm,
+            r.seating_velocity_m_s,
+            delay
         );
     }
 }

@@ -15,10 +15,7 @@ pub enum Error {
     },
     /// Parameters are individually valid but inconsistent with each other.
     #[error("inconsistent parameters {fields}: {reason}")]
-    InconsistentParameters {
-        fields: &'static str,
-        reason: String,
-    },
+    InconsistentParameters { fields: &'static str, reason: String },
     /// A run-time input (command, reference, schedule entry, option) is invalid.
     #[error("invalid input `{name}` = {value}: must be {allowed}")]
     InvalidInput {
@@ -31,11 +28,7 @@ pub enum Error {
     ParameterFile { path: String, message: String },
     /// The simulation produced a non-finite state.
     #[error("numerical failure at tick {tick} (t = {time:.6} s): {state}")]
-    NumericalFailure {
-        tick: u64,
-        time: f64,
-        state: String,
-    },
+    NumericalFailure { tick: u64, time: f64, state: String },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -34,7 +34,7 @@ impl Rule {
             }
     }
 
-    fn allowed(self) -> &'static str {
+    pub fn allowed(self) -> &'static str {
         match self {
             Rule::Positive => "finite and > 0",
             Rule::NonNegative => "finite and >= 0",
@@ -186,14 +186,18 @@ impl Params {
                 });
             }
         }
-        let inconsistent = |fields: &'static str, reason: String| {
-            Err(Error::InconsistentParameters { fields, reason })
-        };
+        let inconsistent = |fields: &'static str, reason: String| Err(Error::InconsistentParameters { fields, reason });
         if self.p_l >= self.p_h {
-            return inconsistent("p_l, p_h", format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h));
+            return inconsistent(
+                "p_l, p_h",
+                format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h),
+            );
         }
         if self.p_min >= self.p_l {
-            return inconsistent("p_min, p_l", format!("P_min = {} Pa must be below P_l = {} Pa", self.p_min, self.p_l));
+            return inconsistent(
+                "p_min, p_l",
+                format!("P_min = {} Pa must be below P_l = {} Pa", self.p_min, self.p_l),
+            );
         }
         if self.dead_band_pos >= self.spool_limit || -self.dead_band_neg >= self.spool_limit {
             return inconsistent(
@@ -205,7 +209,10 @@ impl Params {
             );
         }
         if self.x_max > self.stroke_end {
-            return inconsistent("x_max, stroke_end", format!("x_max = {} m exceeds the stroke end {} m", self.x_max, self.stroke_end));
+            return inconsistent(
+                "x_max, stroke_end",
+                format!("x_max = {} m exceeds the stroke end {} m", self.x_max, self.stroke_end),
+            );
         }
         Ok(())
     }
@@ -255,6 +262,24 @@ impl Params {
     pub fn control_period(&self) -> f64 {
         1.0 / self.sample_rate
     }
+}
+
+/// The parameter table in Markdown: one row per field with its symbol, unit,
+/// default, allowed range and source.
+pub fn markdown_table() -> String {
+    let mut out = String::from("| field | symbol | unit | default | allowed | source |\n|---|---|---|---|---|---|\n");
+    for f in FIELDS {
+        out.push_str(&format!(
+            "| `{}` | {} | {} | {:e} | {} | {} |\n",
+            f.name,
+            f.symbol,
+            f.unit,
+            f.default,
+            f.rule.allowed(),
+            f.source
+        ));
+    }
+    out
 }
 
 fn is_json(path: &Path) -> bool {

@@ -73,6 +73,8 @@ pub struct Model {
     laminar_root: f64,
     inv_laminar_dp: f64,
     inv_stribeck_velocity: f64,
+    /// (v/v_s)^2 above which alpha_1 exp(-(v/v_s)^2) is below half an ulp of alpha_0.
+    stribeck_cutoff: f64,
     inv_four_x_max: f64,
     inv_m: f64,
     beta_over_v_b: f64,
@@ -93,6 +95,7 @@ impl Model {
             laminar_root: (2.0 / p.rho * p.laminar_dp).sqrt(),
             inv_laminar_dp: 1.0 / p.laminar_dp,
             inv_stribeck_velocity: 1.0 / p.stribeck_velocity,
+            stribeck_cutoff: (p.alpha1 / (p.alpha0 * f64::EPSILON)).ln().max(0.0) + 1.0,
             inv_four_x_max: 1.0 / (4.0 * p.x_max),
             inv_m: 1.0 / p.m,
             beta_over_v_b: p.beta_e / p.v_b,
@@ -124,6 +127,29 @@ impl Model {
         } else {
             self.laminar_root * 0.25 * s * (5.0 - s * s)
         }
+    }
+
+    /// d orifice(dP) / d dP \[m/s per Pa\].
+    #[inline]
+    pub fn orifice_slope(&self, dp: f64) -> f64 {
+        let s = dp * self.inv_laminar_dp;
+        if s.abs() >= 1.0 {
+            0.5 * self.two_over_rho / (self.two_over_rho * dp.abs()).sqrt()
+        } else {
+            self.laminar_root * 0.25 * (5.0 - 3.0 * s * s) * self.inv_laminar_dp
+        }
+    }
+
+    /// The stiff decay rates of chambers B and D, d(dP/dt)/dP through their
+    /// ports to P_l and the leakage from C \[1/s, negative\]: up to 1e6 1/s in
+    /// the laminar region, far faster than anything else in the plant.
+    #[inline]
+    pub fn port_rates(&self, s: &PlantState) -> (f64, f64) {
+        let p = &self.params;
+        (
+            -self.beta_over_v_b * (self.port_b * self.orifice_slope(p.p_l - s.p_b) + p.c_lb),
+            -self.beta_over_v_d * (self.port_d * self.orifice_slope(p.p_l - s.p_d) + p.c_ld),
+        )
     }
 
     /// Flow through a fully open orifice per unit opening, C_dC omega sqrt(2/rho dP), with the
@@ -164,12 +190,20 @@ impl Model {
     #[inline]
     pub fn bristle_limit(&self, velocity: f64) -> f64 {
         let r = velocity * self.inv_stribeck_velocity;
-        self.params.alpha0 + self.params.alpha1 * (-r * r).exp()
+        let r2 = r * r;
+        if r2 > self.stribeck_cutoff {
+            // The Stribeck term no longer changes the sum in double precision.
+            return self.params.alpha0;
+        }
+        self.params.alpha0 + self.params.alpha1 * (-r2).exp()
     }
 
     /// Bristle rate dz/dt = v - |v| z / g(v), eq. (22) \[m/s\].
     #[inline]
     pub fn bristle_rate(&self, velocity: f64, bristle: f64) -> f64 {
+        if velocity == 0.0 {
+            return 0.0;
+        }
         velocity - velocity.abs() / self.bristle_limit(velocity) * bristle
     }
 
@@ -178,6 +212,9 @@ impl Model {
     pub fn friction_coefficient(&self, lift: f64, velocity: f64) -> f64 {
         let p = &self.params;
         let mu = if velocity >= 0.0 { p.mu_d_pos } else { p.mu_d_neg };
+        if lift == 0.0 {
+            return mu; // seated: delta = e^0, skip the call
+        }
         mu * (lift * self.inv_four_x_max).exp()
     }
 
@@ -353,7 +390,15 @@ impl PlantOverSubstep<'_> {
 impl OdeSystem<STATE_DIM> for PlantOverSubstep<'_> {
     #[inline]
     fn derivative(&self, t: f64, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
-        self.model.rhs(&PlantState::from_array(x), self.opening_at(t)).to_array()
+        self.model
+            .rhs(&PlantState::from_array(x), self.opening_at(t))
+            .to_array()
+    }
+
+    #[inline]
+    fn stiff_diagonal(&self, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
+        let (b, d) = self.model.port_rates(&PlantState::from_array(x));
+        [0.0, 0.0, b, 0.0, d, 0.0]
     }
 }
 

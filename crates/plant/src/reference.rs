@@ -63,7 +63,12 @@ impl CycleSpec {
         check("rpm", self.rpm, self.rpm > 0.0, "finite and > 0 r/min")?;
         check("max_lift", self.max_lift, self.max_lift > 0.0, "finite and > 0 m")?;
         check("ramp", self.ramp, self.ramp > 0.0, "finite and > 0 deg CA")?;
-        check("duration", self.duration, self.duration >= 2.0 * self.ramp, "finite and >= 2 * ramp deg CA")?;
+        check(
+            "duration",
+            self.duration,
+            self.duration >= 2.0 * self.ramp,
+            "finite and >= 2 * ramp deg CA",
+        )?;
         check(
             "open_angle",
             self.open_angle,
@@ -97,7 +102,10 @@ impl CycleSpec {
         } else if phase > self.duration - self.ramp {
             ((self.duration - phase) / self.ramp, -1.0)
         } else {
-            return RefSample { lift: self.max_lift, ..RefSample::default() };
+            return RefSample {
+                lift: self.max_lift,
+                ..RefSample::default()
+            };
         };
         let r2 = r * r;
         let h = self.max_lift;
@@ -186,7 +194,11 @@ impl LiftSchedule {
         let last = self.cycles.len() - 1;
         let listed = self.starts.partition_point(|&s| s <= t).saturating_sub(1);
         if listed < last {
-            return CycleAt { index: listed as u64, start: self.starts[listed], spec: self.cycles[listed] };
+            return CycleAt {
+                index: listed as u64,
+                start: self.starts[listed],
+                spec: self.cycles[listed],
+            };
         }
         let spec = self.cycles[last];
         let period = spec.period();
@@ -244,14 +256,19 @@ mod tests {
             let b = s.sample(theta + d_theta);
             let tol = |x: f64| 1e-5 * x.abs().max(1.0);
             assert!(((b.lift - a.lift) / dt - 0.5 * (a.velocity + b.velocity)).abs() < tol(a.velocity) * 10.0);
-            assert!(((b.velocity - a.velocity) / dt - 0.5 * (a.acceleration + b.acceleration)).abs() < tol(a.acceleration) * 10.0);
+            assert!(
+                ((b.velocity - a.velocity) / dt - 0.5 * (a.acceleration + b.acceleration)).abs()
+                    < tol(a.acceleration) * 10.0
+            );
             // C2: no jumps in lift, velocity or acceleration.
             assert!((b.lift - a.lift).abs() < 1e-6);
             assert!((b.velocity - a.velocity).abs() < 1e-3);
             assert!((b.acceleration - a.acceleration).abs() < 1.0);
             theta += 0.37;
         }
-        let peak = (0..7200).map(|i| s.sample(i as f64 * 0.1).velocity.abs()).fold(0.0, f64::max);
+        let peak = (0..7200)
+            .map(|i| s.sample(i as f64 * 0.1).velocity.abs())
+            .fold(0.0, f64::max);
         assert!((peak - 2.025).abs() < 0.01, "peak velocity {peak}");
         assert_eq!(s.sample(200.0).lift, 0.012);
         let (up, down) = s.half_lift_angles();
@@ -282,7 +299,10 @@ mod tests {
         assert!(matches!(err, Error::InvalidInput { name: "duration", .. }), "{err}");
         s = spec();
         s.rpm = f64::NAN;
-        assert!(matches!(LiftSchedule::steady(s).unwrap_err(), Error::InvalidInput { name: "rpm", .. }));
+        assert!(matches!(
+            LiftSchedule::steady(s).unwrap_err(),
+            Error::InvalidInput { name: "rpm", .. }
+        ));
         assert!(LiftSchedule::new(vec![]).is_err());
     }
 }

@@ -26,7 +26,16 @@ fn closed_loop(kind: ControllerKind, substeps: usize) -> ClosedLoop {
     let p = Params::default();
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
     let controller = AnyController::paper(kind, p).unwrap();
-    ClosedLoop::new(p, controller, schedule, SimConfig { substeps, ..SimConfig::default() }).unwrap()
+    ClosedLoop::new(
+        p,
+        controller,
+        schedule,
+        SimConfig {
+            substeps,
+            ..SimConfig::default()
+        },
+    )
+    .unwrap()
 }
 
 fn rms(a: &[f64], b: &[f64]) -> f64 {
@@ -84,6 +93,14 @@ fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() 
     assert!(dt / DEFAULT_SUBSTEPS as f64 <= rk4_stable_step(&p));
     assert!(dt / (DEFAULT_SUBSTEPS - 1) as f64 > rk4_stable_step(&p));
     let (lift4, pc4) = replay_error(&reference, DEFAULT_SUBSTEPS / 2);
-    println!("RK4 x{}: replay lift {:.3} um, P_C {:.3} kPa", DEFAULT_SUBSTEPS / 2, lift4 * 1e6, pc4 * 1e-3);
-    assert!(lift4 > 1e-6 || pc4 > 1e3, "half the substeps would also do: {lift4} m, {pc4} Pa");
+    println!(
+        "RK4 x{}: replay lift {:.3} um, P_C {:.3} kPa",
+        DEFAULT_SUBSTEPS / 2,
+        lift4 * 1e6,
+        pc4 * 1e-3
+    );
+    assert!(
+        lift4 > 1e-6 || pc4 > 1e3,
+        "half the substeps would also do: {lift4} m, {pc4} Pa"
+    );
 }

@@ -4,6 +4,7 @@
 //! plant uses [`rk4`] with a fixed number of substeps per 20 us control tick,
 //! chosen by the accuracy comparison in `tests/integrator_accuracy.rs`.
 
+pub mod etd_rk4;
 pub mod euler;
 pub mod heun;
 pub mod rk4;
@@ -11,6 +12,12 @@ pub mod rk4;
 /// The right-hand side of an ODE with an `N`-dimensional state.
 pub trait OdeSystem<const N: usize> {
     fn derivative(&self, t: f64, x: &[f64; N]) -> [f64; N];
+
+    /// A diagonal estimate L of the Jacobian's stiff part at `x` (0 where
+    /// there is none), for the exponential integrator [`etd_rk4`].
+    fn stiff_diagonal(&self, _x: &[f64; N]) -> [f64; N] {
+        [0.0; N]
+    }
 }
 
 /// `x + h * k`, element-wise.
@@ -26,6 +33,7 @@ pub enum Method {
     Euler,
     Heun,
     Rk4,
+    EtdRk4,
 }
 
 impl Method {
@@ -35,6 +43,7 @@ impl Method {
             Method::Euler => euler::step(sys, t, x, h),
             Method::Heun => heun::step(sys, t, x, h),
             Method::Rk4 => rk4::step(sys, t, x, h),
+            Method::EtdRk4 => etd_rk4::step(sys, t, x, h),
         }
     }
 }
@@ -91,16 +100,56 @@ mod tests {
         (coarse / fine).log2()
     }
 
+    /// y' = -k (y - cos t) - sin t with k = 1e6: the solution y = cos t
+    /// attracts at rate k. Stiff, with the stiff part on the diagonal.
+    struct StiffForced(f64);
+    impl OdeSystem<1> for StiffForced {
+        fn derivative(&self, t: f64, x: &[f64; 1]) -> [f64; 1] {
+            [-self.0 * (x[0] - t.cos()) - t.sin()]
+        }
+        fn stiff_diagonal(&self, _x: &[f64; 1]) -> [f64; 1] {
+            [-self.0]
+        }
+    }
+
+    #[test]
+    fn etd_rk4_is_stable_far_beyond_rk4_on_a_stiff_diagonal() {
+        let sys = StiffForced(1e6);
+        let h = 1e-3; // h k = 1000, where RK4 needs h k < 2.785
+        let exact = |t: f64| [t.cos()];
+        let etd = global_error(Method::EtdRk4, &sys, [1.0], 1.0, 1000, exact);
+        assert!(etd < 1e-6, "ETD-RK4 error {etd}");
+        let rk4 = global_error(Method::Rk4, &sys, [1.0], 10.0 * h, 10, exact);
+        assert!(!(rk4 < 1.0), "plain RK4 should blow up here, error {rk4}");
+        // Without a stiff part it is classical RK4 (up to rounding).
+        let osc = Oscillator(3.0);
+        let e1 = global_error(Method::EtdRk4, &osc, [1.0, 0.0], 2.0, 100, |t| {
+            [(3.0 * t).cos(), -3.0 * (3.0 * t).sin()]
+        });
+        let e2 = global_error(Method::Rk4, &osc, [1.0, 0.0], 2.0, 100, |t| {
+            [(3.0 * t).cos(), -3.0 * (3.0 * t).sin()]
+        });
+        assert!((e1 - e2).abs() < 1e-9 * e2, "{e1} vs {e2}");
+    }
+
     #[test]
     fn convergence_orders_match_theory() {
         let forced_exact = |t: f64| [0.5 * (t.cos() + t.sin()) + (2.0 - 0.5) * (-t).exp()];
         let w = 3.0;
         let osc_exact = move |t: f64| [(w * t).cos(), -w * (w * t).sin()];
-        for (method, order) in [(Method::Euler, 1.0), (Method::Heun, 2.0), (Method::Rk4, 4.0)] {
+        for (method, order) in [
+            (Method::Euler, 1.0),
+            (Method::Heun, 2.0),
+            (Method::Rk4, 4.0),
+            (Method::EtdRk4, 4.0),
+        ] {
             let p1 = observed_order(method, &Forced, [2.0], forced_exact);
             let p2 = observed_order(method, &Oscillator(w), [1.0, 0.0], osc_exact);
             for p in [p1, p2] {
-                assert!((p - order).abs() < 0.15, "{method:?}: observed order {p}, expected {order}");
+                assert!(
+                    (p - order).abs() < 0.15,
+                    "{method:?}: observed order {p}, expected {order}"
+                );
             }
         }
     }
