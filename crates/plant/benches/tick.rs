@@ -18,28 +18,15 @@ fn bench_ticks(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed_loop_tick");
     group.throughput(Throughput::Elements(1));
     let default = SimConfig::default();
+    let etd5 = SimConfig { method: Method::EtdRk4, substeps: 5, ..default };
+    let rk4x16 = SimConfig { substeps: 16, ..default };
     let cases = [
         ("bif_rk4x8_default", ControllerKind::Bif, default),
         ("nobif_rk4x8", ControllerKind::NoBif, default),
         ("pid_rk4x8", ControllerKind::Pid, default),
         ("none_rk4x8", ControllerKind::None, default),
-        (
-            "bif_rk4x16",
-            ControllerKind::Bif,
-            SimConfig {
-                substeps: 16,
-                ..default
-            },
-        ),
-        (
-            "bif_heun_x16",
-            ControllerKind::Bif,
-            SimConfig {
-                method: Method::Heun,
-                substeps: 16,
-                ..default
-            },
-        ),
+        ("bif_etd_rk4x5", ControllerKind::Bif, etd5),
+        ("bif_rk4x16", ControllerKind::Bif, rk4x16),
     ];
     for (name, kind, config) in cases {
         let mut sim = closed_loop(kind, config);

@@ -27,11 +27,7 @@ fn main() {
     println!("| dead time ms | f_n Hz | controller | max error mm | RMS error mm | saturated ticks % |");
     println!("|---|---|---|---|---|---|");
     for (dead_time, frequency) in VALVES {
-        let params = Params {
-            valve_dead_time: dead_time,
-            valve_natural_frequency: frequency,
-            ..Params::default()
-        };
+        let params = Params { valve_dead_time: dead_time, valve_natural_frequency: frequency, ..Params::default() };
         for kind in PAPER_CONTROLLERS {
             let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).expect("valid schedule");
             let controller = AnyController::paper(kind, params).expect("valid controller");

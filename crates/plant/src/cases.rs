@@ -34,47 +34,27 @@ fn repeat(spec: CycleSpec, n: usize) -> impl Iterator<Item = CycleSpec> {
 impl Case {
     /// Steady operation: a settling cycle and `measured` cycles.
     pub fn steady(name: &'static str, rpm: f64, lift_mm: f64, measured: usize) -> Self {
-        Self {
-            name,
-            cycles: repeat(CycleSpec::paper(rpm, lift_mm * 1e-3), SETTLING_CYCLES + measured).collect(),
-        }
+        Self { name, cycles: repeat(CycleSpec::paper(rpm, lift_mm * 1e-3), SETTLING_CYCLES + measured).collect() }
     }
 
     /// Blocks of `per_block` cycles at each (rpm, lift mm), after settling on the first.
     pub fn transient(name: &'static str, blocks: &[(f64, f64)], per_block: usize) -> Self {
         let spec = |&(rpm, lift_mm): &(f64, f64)| CycleSpec::paper(rpm, lift_mm * 1e-3);
         let settle = repeat(spec(&blocks[0]), SETTLING_CYCLES);
-        Self {
-            name,
-            cycles: settle
-                .chain(blocks.iter().flat_map(|b| repeat(spec(b), per_block)))
-                .collect(),
-        }
+        Self { name, cycles: settle.chain(blocks.iter().flat_map(|b| repeat(spec(b), per_block))).collect() }
     }
 
     /// The paper's cases as run by `examples/paper_cases.rs`.
     pub fn paper_cases() -> Vec<Case> {
-        let mut cases: Vec<Case> = [12.0, 10.0, 8.0, 5.0]
-            .iter()
-            .map(|&lift| Case::steady("case1", 1200.0, lift, 5))
-            .collect();
+        let mut cases: Vec<Case> =
+            [12.0, 10.0, 8.0, 5.0].iter().map(|&lift| Case::steady("case1", 1200.0, lift, 5)).collect();
         cases.push(Case::steady("case2", 120.0, 12.0, 5));
         cases.push(Case::transient(
             "case3",
-            &[
-                (1200.0, 12.0),
-                (1200.0, 8.0),
-                (1200.0, 10.0),
-                (1200.0, 5.0),
-                (1200.0, 12.0),
-            ],
+            &[(1200.0, 12.0), (1200.0, 8.0), (1200.0, 10.0), (1200.0, 5.0), (1200.0, 12.0)],
             3,
         ));
-        cases.push(Case::transient(
-            "case4",
-            &[(1200.0, 12.0), (120.0, 12.0), (1200.0, 12.0)],
-            3,
-        ));
+        cases.push(Case::transient("case4", &[(1200.0, 12.0), (120.0, 12.0), (1200.0, 12.0)], 3));
         cases
     }
 
@@ -111,11 +91,7 @@ impl CaseRow {
         let fold_max = |f: fn(&CycleMetrics) -> f64| cycles.iter().map(f).fold(0.0, f64::max);
         let weight = |c: &CycleMetrics| 1.0 / c.rpm; // cycle duration is proportional to 1/rpm
         let total_weight: f64 = cycles.iter().map(weight).sum();
-        let mean_square = cycles
-            .iter()
-            .map(|c| c.rms_error * c.rms_error * weight(c))
-            .sum::<f64>()
-            / total_weight;
+        let mean_square = cycles.iter().map(|c| c.rms_error * c.rms_error * weight(c)).sum::<f64>() / total_weight;
         let delays: Vec<f64> = cycles.iter().filter_map(|c| c.delay_deg).collect();
         Self {
             case,

@@ -8,21 +8,13 @@ use thiserror::Error;
 pub enum Error {
     /// A parameter is outside its physically meaningful range.
     #[error("invalid parameter `{field}` = {value}: must be {allowed}")]
-    InvalidParameter {
-        field: &'static str,
-        value: f64,
-        allowed: &'static str,
-    },
+    InvalidParameter { field: &'static str, value: f64, allowed: &'static str },
     /// Parameters are individually valid but inconsistent with each other.
     #[error("inconsistent parameters {fields}: {reason}")]
     InconsistentParameters { fields: &'static str, reason: String },
     /// A run-time input (command, reference, schedule entry, option) is invalid.
     #[error("invalid input `{name}` = {value}: must be {allowed}")]
-    InvalidInput {
-        name: &'static str,
-        value: f64,
-        allowed: &'static str,
-    },
+    InvalidInput { name: &'static str, value: f64, allowed: &'static str },
     /// A parameter file could not be read, parsed or written.
     #[error("parameter file `{path}`: {message}")]
     ParameterFile { path: String, message: String },
@@ -38,10 +30,6 @@ pub(crate) fn require_finite(name: &'static str, value: f64) -> Result<f64> {
     if value.is_finite() {
         Ok(value)
     } else {
-        Err(Error::InvalidInput {
-            name,
-            value,
-            allowed: "finite",
-        })
+        Err(Error::InvalidInput { name, value, allowed: "finite" })
     }
 }

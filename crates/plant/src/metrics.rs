@@ -18,12 +18,7 @@ pub struct HalfLiftCrossings {
 
 impl HalfLiftCrossings {
     pub fn new(max_lift: f64) -> Self {
-        Self {
-            level: 0.5 * max_lift,
-            previous: None,
-            rising: None,
-            falling: None,
-        }
+        Self { level: 0.5 * max_lift, previous: None, rising: None, falling: None }
     }
 
     #[inline]
@@ -167,11 +162,7 @@ mod tests {
         assert!((m.opening_delay_deg.unwrap() - lag_deg).abs() < 1e-3, "{m:?}");
         assert!((m.closing_delay_deg.unwrap() - lag_deg).abs() < 1e-3);
         // Max error of a shifted quintic ~ peak velocity * lag.
-        assert!(
-            (m.max_abs_error - 2.025 * lag).abs() < 0.03 * 2.025 * lag,
-            "{}",
-            m.max_abs_error
-        );
+        assert!((m.max_abs_error - 2.025 * lag).abs() < 0.03 * 2.025 * lag, "{}", m.max_abs_error);
         assert_eq!(m.overshoot, 0.0);
         assert!(!m.landed);
         assert!((m.command_rms - 1.0).abs() < 1e-12);

@@ -179,19 +179,12 @@ impl Params {
     pub fn validate(&self) -> Result<()> {
         for (info, value) in FIELDS.iter().zip(self.values()) {
             if !info.rule.admits(value) {
-                return Err(Error::InvalidParameter {
-                    field: info.name,
-                    value,
-                    allowed: info.rule.allowed(),
-                });
+                return Err(Error::InvalidParameter { field: info.name, value, allowed: info.rule.allowed() });
             }
         }
         let inconsistent = |fields: &'static str, reason: String| Err(Error::InconsistentParameters { fields, reason });
         if self.p_l >= self.p_h {
-            return inconsistent(
-                "p_l, p_h",
-                format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h),
-            );
+            return inconsistent("p_l, p_h", format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h));
         }
         if self.p_min >= self.p_l {
             return inconsistent(
@@ -225,10 +218,7 @@ impl Params {
         } else {
             toml::from_str(text).map_err(|e| e.to_string())
         };
-        let params = parsed.map_err(|message| Error::ParameterFile {
-            path: origin.to_string(),
-            message,
-        })?;
+        let params = parsed.map_err(|message| Error::ParameterFile { path: origin.to_string(), message })?;
         params.validate()?;
         Ok(params)
     }
@@ -236,20 +226,15 @@ impl Params {
     /// Loads and validates a parameter file (TOML, or JSON for `.json`).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::ParameterFile {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::ParameterFile { path: path.display().to_string(), message: e.to_string() })?;
         Self::from_str_with_format(&text, is_json(path), &path.display().to_string())
     }
 
     /// Writes the parameters as TOML (or JSON for `.json`).
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let file_error = |message: String| Error::ParameterFile {
-            path: path.display().to_string(),
-            message,
-        };
+        let file_error = |message: String| Error::ParameterFile { path: path.display().to_string(), message };
         let text = if is_json(path) {
             serde_json::to_string_pretty(self).map_err(|e| file_error(e.to_string()))?
         } else {

@@ -33,14 +33,7 @@ pub struct PlantState {
 impl PlantState {
     /// At rest on the seat with every chamber at the low pressure P_l.
     pub fn at_rest(p: &Params) -> Self {
-        Self {
-            lift: 0.0,
-            velocity: 0.0,
-            p_b: p.p_l,
-            p_c: p.p_l,
-            p_d: p.p_l,
-            bristle: 0.0,
-        }
+        Self { lift: 0.0, velocity: 0.0, p_b: p.p_l, p_c: p.p_l, p_d: p.p_l, bristle: 0.0 }
     }
 
     pub fn to_array(&self) -> [f64; STATE_DIM] {
@@ -48,14 +41,7 @@ impl PlantState {
     }
 
     pub fn from_array(x: &[f64; STATE_DIM]) -> Self {
-        Self {
-            lift: x[0],
-            velocity: x[1],
-            p_b: x[2],
-            p_c: x[3],
-            p_d: x[4],
-            bristle: x[5],
-        }
+        Self { lift: x[0], velocity: x[1], p_b: x[2], p_c: x[3], p_d: x[4], bristle: x[5] }
     }
 
     pub fn is_finite(&self) -> bool {
@@ -73,7 +59,8 @@ pub struct Model {
     laminar_root: f64,
     inv_laminar_dp: f64,
     inv_stribeck_velocity: f64,
-    /// (v/v_s)^2 above which alpha_1 exp(-(v/v_s)^2) is below half an ulp of alpha_0.
+    /// (v/v_s)^2 above which alpha_1 exp(-(v/v_s)^2) < alpha_0 eps / 7, below
+    /// half an ulp of alpha_0, so adding it cannot change the sum.
     stribeck_cutoff: f64,
     inv_four_x_max: f64,
     inv_m: f64,
@@ -95,7 +82,7 @@ impl Model {
             laminar_root: (2.0 / p.rho * p.laminar_dp).sqrt(),
             inv_laminar_dp: 1.0 / p.laminar_dp,
             inv_stribeck_velocity: 1.0 / p.stribeck_velocity,
-            stribeck_cutoff: (p.alpha1 / (p.alpha0 * f64::EPSILON)).ln().max(0.0) + 1.0,
+            stribeck_cutoff: (p.alpha1 / (p.alpha0 * f64::EPSILON)).ln().max(0.0) + 2.0,
             inv_four_x_max: 1.0 / (4.0 * p.x_max),
             inv_m: 1.0 / p.m,
             beta_over_v_b: p.beta_e / p.v_b,
@@ -390,9 +377,7 @@ impl PlantOverSubstep<'_> {
 impl OdeSystem<STATE_DIM> for PlantOverSubstep<'_> {
     #[inline]
     fn derivative(&self, t: f64, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
-        self.model
-            .rhs(&PlantState::from_array(x), self.opening_at(t))
-            .to_array()
+        self.model.rhs(&PlantState::from_array(x), self.opening_at(t)).to_array()
     }
 
     #[inline]

@@ -43,13 +43,7 @@ impl CycleSpec {
     /// ramps (at 1200 r/min and 12 mm the peak speed is 2.0 m/s, the
     /// "about 2 m/s" of section 5).
     pub fn paper(rpm: f64, max_lift: f64) -> Self {
-        Self {
-            rpm,
-            max_lift,
-            open_angle: 90.0,
-            duration: 240.0,
-            ramp: 80.0,
-        }
+        Self { rpm, max_lift, open_angle: 90.0, duration: 240.0, ramp: 80.0 }
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -63,12 +57,7 @@ impl CycleSpec {
         check("rpm", self.rpm, self.rpm > 0.0, "finite and > 0 r/min")?;
         check("max_lift", self.max_lift, self.max_lift > 0.0, "finite and > 0 m")?;
         check("ramp", self.ramp, self.ramp > 0.0, "finite and > 0 deg CA")?;
-        check(
-            "duration",
-            self.duration,
-            self.duration >= 2.0 * self.ramp,
-            "finite and >= 2 * ramp deg CA",
-        )?;
+        check("duration", self.duration, self.duration >= 2.0 * self.ramp, "finite and >= 2 * ramp deg CA")?;
         check(
             "open_angle",
             self.open_angle,
@@ -102,10 +91,7 @@ impl CycleSpec {
         } else if phase > self.duration - self.ramp {
             ((self.duration - phase) / self.ramp, -1.0)
         } else {
-            return RefSample {
-                lift: self.max_lift,
-                ..RefSample::default()
-            };
+            return RefSample { lift: self.max_lift, ..RefSample::default() };
         };
         let r2 = r * r;
         let h = self.max_lift;
@@ -162,11 +148,7 @@ pub struct LiftSchedule {
 impl LiftSchedule {
     pub fn new(cycles: Vec<CycleSpec>) -> Result<Self> {
         if cycles.is_empty() {
-            return Err(Error::InvalidInput {
-                name: "schedule",
-                value: 0.0,
-                allowed: "at least one cycle",
-            });
+            return Err(Error::InvalidInput { name: "schedule", value: 0.0, allowed: "at least one cycle" });
         }
         for c in &cycles {
             c.validate()?;
@@ -194,20 +176,12 @@ impl LiftSchedule {
         let last = self.cycles.len() - 1;
         let listed = self.starts.partition_point(|&s| s <= t).saturating_sub(1);
         if listed < last {
-            return CycleAt {
-                index: listed as u64,
-                start: self.starts[listed],
-                spec: self.cycles[listed],
-            };
+            return CycleAt { index: listed as u64, start: self.starts[listed], spec: self.cycles[listed] };
         }
         let spec = self.cycles[last];
         let period = spec.period();
         let extra = ((t - self.starts[last]) / period).floor().max(0.0);
-        CycleAt {
-            index: last as u64 + extra as u64,
-            start: self.starts[last] + extra * period,
-            spec,
-        }
+        CycleAt { index: last as u64 + extra as u64, start: self.starts[last] + extra * period, spec }
     }
 
     /// Start time of cycle `index` \[s\].
@@ -266,9 +240,7 @@ mod tests {
             assert!((b.acceleration - a.acceleration).abs() < 1.0);
             theta += 0.37;
         }
-        let peak = (0..7200)
-            .map(|i| s.sample(i as f64 * 0.1).velocity.abs())
-            .fold(0.0, f64::max);
+        let peak = (0..7200).map(|i| s.sample(i as f64 * 0.1).velocity.abs()).fold(0.0, f64::max);
         assert!((peak - 2.025).abs() < 0.01, "peak velocity {peak}");
         assert_eq!(s.sample(200.0).lift, 0.012);
         let (up, down) = s.half_lift_angles();
@@ -299,10 +271,7 @@ mod tests {
         assert!(matches!(err, Error::InvalidInput { name: "duration", .. }), "{err}");
         s = spec();
         s.rpm = f64::NAN;
-        assert!(matches!(
-            LiftSchedule::steady(s).unwrap_err(),
-            Error::InvalidInput { name: "rpm", .. }
-        ));
+        assert!(matches!(LiftSchedule::steady(s).unwrap_err(), Error::InvalidInput { name: "rpm", .. }));
         assert!(LiftSchedule::new(vec![]).is_err());
     }
 }

@@ -20,10 +20,7 @@ impl Rng {
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             z ^ (z >> 31)
         };
-        Self {
-            s: [next(), next(), next(), next()],
-            spare_normal: None,
-        }
+        Self { s: [next(), next(), next(), next()], spare_normal: None }
     }
 
     pub fn next_u64(&mut self) -> u64 {

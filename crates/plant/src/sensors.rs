@@ -44,11 +44,7 @@ impl SensorConfig {
         for (name, channel) in channels {
             for value in [channel.noise_std, channel.quantum] {
                 if !(value.is_finite() && value >= 0.0) {
-                    return Err(Error::InvalidInput {
-                        name,
-                        value,
-                        allowed: "noise_std and quantum finite and >= 0",
-                    });
+                    return Err(Error::InvalidInput { name, value, allowed: "noise_std and quantum finite and >= 0" });
                 }
             }
         }
@@ -76,10 +72,7 @@ pub struct Sensors {
 impl Sensors {
     pub fn new(config: SensorConfig, seed: u64) -> Result<Self> {
         config.validate()?;
-        Ok(Self {
-            config,
-            rng: Rng::new(seed),
-        })
+        Ok(Self { config, rng: Rng::new(seed) })
     }
 
     /// Reseeds the noise stream (for episode resets).
@@ -89,11 +82,7 @@ impl Sensors {
 
     #[inline]
     fn read(&mut self, channel: Channel, value: f64) -> f64 {
-        let noisy = if channel.noise_std > 0.0 {
-            value + channel.noise_std * self.rng.normal()
-        } else {
-            value
-        };
+        let noisy = if channel.noise_std > 0.0 { value + channel.noise_std * self.rng.normal() } else { value };
         if channel.quantum > 0.0 {
             (noisy / channel.quantum).round() * channel.quantum
         } else {
@@ -133,10 +122,7 @@ mod tests {
         let mut quantized = Sensors::new(config, 1).unwrap();
         assert!((quantized.sample(&state, 3.0).lift - 0.012).abs() < 1e-15);
 
-        config.lift = Channel {
-            noise_std: 1e-5,
-            quantum: 0.0,
-        };
+        config.lift = Channel { noise_std: 1e-5, quantum: 0.0 };
         let mut a = Sensors::new(config, 9).unwrap();
         let mut b = Sensors::new(config, 9).unwrap();
         let xs: Vec<f64> = (0..1000).map(|_| a.sample(&state, 0.0).lift).collect();

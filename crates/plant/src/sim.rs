@@ -35,12 +35,7 @@ pub struct SimConfig {
 
 impl Default for SimConfig {
     fn default() -> Self {
-        Self {
-            method: Method::Rk4,
-            substeps: DEFAULT_SUBSTEPS,
-            seed: 0,
-            sensors: SensorConfig::default(),
-        }
+        Self { method: Method::Rk4, substeps: DEFAULT_SUBSTEPS, seed: 0, sensors: SensorConfig::default() }
     }
 }
 
@@ -88,11 +83,7 @@ impl ClosedLoop {
     pub fn new(params: Params, controller: AnyController, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
         let model = Model::new(params)?;
         if config.substeps == 0 {
-            return Err(Error::InvalidInput {
-                name: "substeps",
-                value: 0.0,
-                allowed: "an integer >= 1",
-            });
+            return Err(Error::InvalidInput { name: "substeps", value: 0.0, allowed: "an integer >= 1" });
         }
         Ok(Self {
             state: PlantState::at_rest(&params),
@@ -161,9 +152,8 @@ impl ClosedLoop {
         let baseline = self.controller.command(t, &readings, &self.schedule);
         let command = (baseline + residual).clamp(-self.model.params().spool_limit, self.model.params().spool_limit);
         if !command.is_finite() {
-            return self.fail(format!(
-                "controller returned a non-finite command {baseline} from readings {readings:?}"
-            ));
+            return self
+                .fail(format!("controller returned a non-finite command {baseline} from readings {readings:?}"));
         }
         self.valve.push_command(command);
 
@@ -171,12 +161,7 @@ impl ClosedLoop {
         let mut landing: Option<f64> = None;
         for _ in 0..self.config.substeps {
             let spool = self.valve.advance_substep();
-            let ode = PlantOverSubstep {
-                model: &self.model,
-                t0: 0.0,
-                h,
-                spool,
-            };
+            let ode = PlantOverSubstep { model: &self.model, t0: 0.0, h, spool };
             let before = self.state;
             let mut bounds = [0.0; MAX_PIECE_BOUNDS];
             let pieces = ode.smooth_pieces(&mut bounds);
@@ -220,11 +205,7 @@ impl ClosedLoop {
     }
 
     fn fail(&mut self, state: String) -> Result<TickReport> {
-        let error = Error::NumericalFailure {
-            tick: self.tick,
-            time: self.time(),
-            state,
-        };
+        let error = Error::NumericalFailure { tick: self.tick, time: self.time(), state };
         self.failure = Some(error.clone());
         Err(error)
     }

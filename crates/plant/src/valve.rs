@@ -198,11 +198,7 @@ mod tests {
                 let phase = (1.0 - zeta * zeta).sqrt().atan2(zeta);
                 step * (1.0 - (-zeta * w * t_moving).exp() / (1.0 - zeta * zeta).sqrt() * (wd * t_moving + phase).sin())
             };
-            assert!(
-                (valve.spool - expected).abs() < 1e-9,
-                "tick {tick}: {} vs {expected}",
-                valve.spool
-            );
+            assert!((valve.spool - expected).abs() < 1e-9, "tick {tick}: {} vs {expected}", valve.spool);
         }
     }
 

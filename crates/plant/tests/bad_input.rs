@@ -11,13 +11,9 @@ fn schedule() -> LiftSchedule {
 #[test]
 fn non_finite_residuals_are_rejected_and_the_state_is_kept() {
     let p = Params::default();
-    let mut sim = ClosedLoop::new(
-        p,
-        AnyController::paper(ControllerKind::Bif, p).unwrap(),
-        schedule(),
-        SimConfig::default(),
-    )
-    .unwrap();
+    let mut sim =
+        ClosedLoop::new(p, AnyController::paper(ControllerKind::Bif, p).unwrap(), schedule(), SimConfig::default())
+            .unwrap();
     sim.run(100, None).unwrap();
     let before = sim.clone();
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
@@ -36,56 +32,22 @@ fn invalid_parameters_sensors_gains_and_options_are_named() {
     p.v_c = -1.0;
     let err = ClosedLoop::new(p, AnyController::None, schedule(), SimConfig::default()).unwrap_err();
     assert!(matches!(err, Error::InvalidParameter { field: "v_c", .. }), "{err}");
-    assert!(
-        err.to_string().contains("v_c") && err.to_string().contains("> 0"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("v_c") && err.to_string().contains("> 0"), "{err}");
 
     let p = Params::default();
-    let sensors = SensorConfig {
-        p_b: Channel {
-            noise_std: f64::NAN,
-            quantum: 0.0,
-        },
-        ..SensorConfig::default()
-    };
-    let err = ClosedLoop::new(
-        p,
-        AnyController::None,
-        schedule(),
-        SimConfig {
-            sensors,
-            ..SimConfig::default()
-        },
-    )
-    .unwrap_err();
+    let sensors = SensorConfig { p_b: Channel { noise_std: f64::NAN, quantum: 0.0 }, ..SensorConfig::default() };
+    let err =
+        ClosedLoop::new(p, AnyController::None, schedule(), SimConfig { sensors, ..SimConfig::default() }).unwrap_err();
     assert!(err.to_string().contains("sensors.p_b"), "{err}");
 
-    let err = ClosedLoop::new(
-        p,
-        AnyController::None,
-        schedule(),
-        SimConfig {
-            substeps: 0,
-            ..SimConfig::default()
-        },
-    )
-    .unwrap_err();
+    let err = ClosedLoop::new(p, AnyController::None, schedule(), SimConfig { substeps: 0, ..SimConfig::default() })
+        .unwrap_err();
     assert!(err.to_string().contains("substeps"), "{err}");
 
     let mut bif = Backstepping::new(BacksteppingConfig::bif(), p).unwrap();
-    let err = bif
-        .set_gains(BacksteppingGains {
-            kvc: f64::NAN,
-            ..BacksteppingGains::TABLE3
-        })
-        .unwrap_err();
+    let err = bif.set_gains(BacksteppingGains { kvc: f64::NAN, ..BacksteppingGains::TABLE3 }).unwrap_err();
     assert!(err.to_string().contains("kvc"), "{err}");
-    assert_eq!(
-        *bif.gains(),
-        BacksteppingGains::TABLE3,
-        "rejected gains are not applied"
-    );
+    assert_eq!(*bif.gains(), BacksteppingGains::TABLE3, "rejected gains are not applied");
 
     let err = "lqr".parse::<ControllerKind>().unwrap_err();
     assert!(err.to_string().contains("controller"), "{err}");
@@ -97,13 +59,9 @@ fn a_numerical_blow_up_stops_with_the_tick_and_state() {
     // at 2.5 us diverges, and the loop must say so instead of returning NaN.
     let mut p = Params::default();
     p.v_b = 1e-12;
-    let mut sim = ClosedLoop::new(
-        p,
-        AnyController::paper(ControllerKind::Bif, p).unwrap(),
-        schedule(),
-        SimConfig::default(),
-    )
-    .unwrap();
+    let mut sim =
+        ClosedLoop::new(p, AnyController::paper(ControllerKind::Bif, p).unwrap(), schedule(), SimConfig::default())
+            .unwrap();
     let mut failure = None;
     for _ in 0..5000 {
         match sim.tick(0.0) {

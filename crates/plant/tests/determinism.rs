@@ -6,29 +6,13 @@ use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSche
 fn noisy_loop(seed: u64) -> ClosedLoop {
     let p = Params::default();
     let sensors = SensorConfig {
-        lift: Channel {
-            noise_std: 2e-6,
-            quantum: 1e-6,
-        },
-        p_c: Channel {
-            noise_std: 2e3,
-            quantum: 0.0,
-        },
+        lift: Channel { noise_std: 2e-6, quantum: 1e-6 },
+        p_c: Channel { noise_std: 2e3, quantum: 0.0 },
         ..SensorConfig::default()
     };
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.010)).unwrap();
     let controller = AnyController::paper(ControllerKind::Bif, p).unwrap();
-    ClosedLoop::new(
-        p,
-        controller,
-        schedule,
-        SimConfig {
-            seed,
-            sensors,
-            ..SimConfig::default()
-        },
-    )
-    .unwrap()
+    ClosedLoop::new(p, controller, schedule, SimConfig { seed, sensors, ..SimConfig::default() }).unwrap()
 }
 
 fn record(sim: &mut ClosedLoop, ticks: u64) -> Trajectory {

@@ -17,41 +17,33 @@
 //! asserted. The lift criterion is asserted for both comparisons, P_C for the
 //! replay.
 
+use fvvha_plant::ode::Method;
 use fvvha_plant::sim::DEFAULT_SUBSTEPS;
 use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory};
 
 const CYCLE_TICKS: u64 = 5000; // 100 ms at 50 kHz
 
-fn closed_loop(kind: ControllerKind, substeps: usize) -> ClosedLoop {
+fn closed_loop(kind: ControllerKind, method: Method, substeps: usize) -> ClosedLoop {
     let p = Params::default();
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
     let controller = AnyController::paper(kind, p).unwrap();
-    ClosedLoop::new(
-        p,
-        controller,
-        schedule,
-        SimConfig {
-            substeps,
-            ..SimConfig::default()
-        },
-    )
-    .unwrap()
+    ClosedLoop::new(p, controller, schedule, SimConfig { method, substeps, ..SimConfig::default() }).unwrap()
 }
 
 fn rms(a: &[f64], b: &[f64]) -> f64 {
     (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
 }
 
-fn bif_cycle(substeps: usize) -> Trajectory {
-    let mut sim = closed_loop(ControllerKind::Bif, substeps);
+fn bif_cycle(method: Method, substeps: usize) -> Trajectory {
+    let mut sim = closed_loop(ControllerKind::Bif, method, substeps);
     let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
     sim.run(CYCLE_TICKS, Some(&mut t)).unwrap();
     t
 }
 
 /// (lift RMS \[m\], P_C RMS \[Pa\]) of replaying `reference`'s commands with `substeps`.
-fn replay_error(reference: &Trajectory, substeps: usize) -> (f64, f64) {
-    let mut sim = closed_loop(ControllerKind::None, substeps);
+fn replay_error(reference: &Trajectory, method: Method, substeps: usize) -> (f64, f64) {
+    let mut sim = closed_loop(ControllerKind::None, method, substeps);
     let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
     for &u in &reference.command {
         t.record(&sim.tick(u).unwrap());
@@ -71,36 +63,49 @@ fn rk4_stable_step(p: &Params) -> f64 {
 #[test]
 fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() {
     let p = Params::default();
-    let reference = bif_cycle(256);
-    let chosen = bif_cycle(DEFAULT_SUBSTEPS);
-    let closed_lift = rms(&chosen.lift, &reference.lift);
-    let closed_pc = rms(&chosen.p_c, &reference.p_c);
-    let (replay_lift, replay_pc) = replay_error(&reference, DEFAULT_SUBSTEPS);
-    println!(
-        "RK4 x{DEFAULT_SUBSTEPS}: closed loop lift {:.3} um, P_C {:.2} kPa; replay lift {:.3} um, P_C {:.3} kPa",
-        closed_lift * 1e6,
-        closed_pc * 1e-3,
-        replay_lift * 1e6,
-        replay_pc * 1e-3
-    );
+    let reference = bif_cycle(Method::Rk4, 256);
+    println!("| method | substeps | replay lift RMS um | replay P_C RMS kPa | closed-loop lift RMS um | closed-loop P_C RMS kPa |");
+    println!("|---|---|---|---|---|---|");
+    let mut measured = Vec::new();
+    for (method, substeps) in [
+        (Method::Rk4, 4),
+        (Method::Rk4, 6),
+        (Method::Rk4, DEFAULT_SUBSTEPS),
+        (Method::Rk4, 16),
+        (Method::Rk4, 128),
+        (Method::EtdRk4, 4),
+        (Method::EtdRk4, 5),
+        (Method::EtdRk4, 6),
+    ] {
+        let run = bif_cycle(method, substeps);
+        let closed = (rms(&run.lift, &reference.lift), rms(&run.p_c, &reference.p_c));
+        let replay = replay_error(&reference, method, substeps);
+        println!(
+            "| {method:?} | {substeps} | {:.3} | {:.3} | {:.3} | {:.2} |",
+            replay.0 * 1e6,
+            replay.1 * 1e-3,
+            closed.0 * 1e6,
+            closed.1 * 1e-3
+        );
+        measured.push(((method, substeps), replay, closed));
+    }
+    let find = |key: (Method, usize)| measured.iter().find(|m| m.0 == key).map(|m| (m.1, m.2)).unwrap();
+
+    let ((replay_lift, replay_pc), (closed_lift, _)) = find((Method::Rk4, DEFAULT_SUBSTEPS));
     assert!(closed_lift < 1e-6, "closed-loop lift RMS {closed_lift} m");
     assert!(replay_lift < 1e-6, "replay lift RMS {replay_lift} m");
     assert!(replay_pc < 1e3, "replay P_C RMS {replay_pc} Pa");
 
-    // Cheapest: one substep fewer is unstable on the port mode (it rings
-    // instead of decaying), and fewer still also misses the accuracy.
+    // Cheapest RK4: one substep fewer is unstable on the port mode (it rings
+    // instead of decaying), and half as many also misses the accuracy.
     let dt = p.control_period();
     assert!(dt / DEFAULT_SUBSTEPS as f64 <= rk4_stable_step(&p));
     assert!(dt / (DEFAULT_SUBSTEPS - 1) as f64 > rk4_stable_step(&p));
-    let (lift4, pc4) = replay_error(&reference, DEFAULT_SUBSTEPS / 2);
-    println!(
-        "RK4 x{}: replay lift {:.3} um, P_C {:.3} kPa",
-        DEFAULT_SUBSTEPS / 2,
-        lift4 * 1e6,
-        pc4 * 1e-3
-    );
-    assert!(
-        lift4 > 1e-6 || pc4 > 1e3,
-        "half the substeps would also do: {lift4} m, {pc4} Pa"
-    );
+    let ((lift4, pc4), _) = find((Method::Rk4, DEFAULT_SUBSTEPS / 2));
+    assert!(lift4 > 1e-6 || pc4 > 1e3, "half the substeps would also do: {lift4} m, {pc4} Pa");
+
+    // The exponential integrator, stable on the ports at any step, meets the
+    // target with 5 substeps (the method for stiffer, randomized plants).
+    let ((etd_lift, etd_pc), _) = find((Method::EtdRk4, 5));
+    assert!(etd_lift < 1e-6 && etd_pc < 1e3, "ETD-RK4 x5: {etd_lift} m, {etd_pc} Pa");
 }

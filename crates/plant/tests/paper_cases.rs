@@ -57,17 +57,9 @@ const CASE1_LIFTS: [f64; 4] = [0.012, 0.010, 0.008, 0.005];
 fn bif_tracks_12_mm_at_1200_rpm_within_1_mm_and_seats_softly() {
     let bif = cycles("case1", 0.012, ControllerKind::Bif);
     assert_eq!(bif.len(), 5);
-    assert!(
-        worst(bif, |c| c.max_abs_error) <= 1.0e-3,
-        "max error {}",
-        worst(bif, |c| c.max_abs_error)
-    );
+    assert!(worst(bif, |c| c.max_abs_error) <= 1.0e-3, "max error {}", worst(bif, |c| c.max_abs_error));
     assert!(bif.iter().all(|c| c.landed), "the valve seats every cycle");
-    assert!(
-        worst(bif, |c| c.seating_velocity) <= 0.5,
-        "seating {}",
-        worst(bif, |c| c.seating_velocity)
-    );
+    assert!(worst(bif, |c| c.seating_velocity) <= 0.5, "seating {}", worst(bif, |c| c.seating_velocity));
 }
 
 #[test]
@@ -75,31 +67,16 @@ fn backstepping_beats_pid_and_pid_lags_most_at_every_case1_lift() {
     for lift in CASE1_LIFTS {
         let pid = cycles("case1", lift, ControllerKind::Pid);
         let pid_delay = pid.iter().map(|c| c.delay_deg.unwrap().abs()).fold(0.0, f64::max);
-        let pid_opening = pid
-            .iter()
-            .map(|c| c.opening_delay_deg.unwrap())
-            .fold(f64::INFINITY, f64::min);
+        let pid_opening = pid.iter().map(|c| c.opening_delay_deg.unwrap()).fold(f64::INFINITY, f64::min);
         for kind in [ControllerKind::Bif, ControllerKind::NoBif] {
             let c = cycles("case1", lift, kind);
             let (max, rms) = (worst(c, |m| m.max_abs_error), mean_rms(c));
-            assert!(
-                max * 10.0 < worst(pid, |m| m.max_abs_error),
-                "{lift} {kind:?}: max {max}"
-            );
+            assert!(max * 10.0 < worst(pid, |m| m.max_abs_error), "{lift} {kind:?}: max {max}");
             assert!(rms * 10.0 < mean_rms(pid), "{lift} {kind:?}: rms {rms}");
             let delay = c.iter().map(|m| m.delay_deg.unwrap().abs()).fold(0.0, f64::max);
-            let opening = c
-                .iter()
-                .map(|m| m.opening_delay_deg.unwrap())
-                .fold(f64::NEG_INFINITY, f64::max);
-            assert!(
-                pid_delay > delay + 5.0,
-                "{lift} {kind:?}: |delay| {delay} vs PID {pid_delay}"
-            );
-            assert!(
-                pid_opening > opening + 5.0,
-                "{lift} {kind:?}: opening delay {opening} vs PID {pid_opening}"
-            );
+            let opening = c.iter().map(|m| m.opening_delay_deg.unwrap()).fold(f64::NEG_INFINITY, f64::max);
+            assert!(pid_delay > delay + 5.0, "{lift} {kind:?}: |delay| {delay} vs PID {pid_delay}");
+            assert!(pid_opening > opening + 5.0, "{lift} {kind:?}: opening delay {opening} vs PID {pid_opening}");
         }
     }
 }
@@ -130,9 +107,7 @@ fn bif_at_120_rpm_stays_below_3_mm() {
 
 /// Splits measured cycles into blocks of constant (rpm, lift).
 fn blocks(cycles: &[CycleMetrics]) -> Vec<&[CycleMetrics]> {
-    cycles
-        .chunk_by(|a, b| a.rpm == b.rpm && a.max_lift == b.max_lift)
-        .collect()
+    cycles.chunk_by(|a, b| a.rpm == b.rpm && a.max_lift == b.max_lift).collect()
 }
 
 #[test]

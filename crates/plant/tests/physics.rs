@@ -12,16 +12,8 @@ fn spring_force_matches_eq_17() {
     let m = model();
     // beta_1 (y + 0.0085)^2 + beta_2 (y + 0.0085) + beta_3.
     assert!((m.spring_force(0.0) - (248.0 * 0.0085f64.powi(2) + 23660.0 * 0.0085 + 26.69)).abs() < 1e-9);
-    assert!(
-        (m.spring_force(0.0) - 227.82).abs() < 0.01,
-        "preload {}",
-        m.spring_force(0.0)
-    );
-    assert!(
-        (m.spring_force(0.012) - 511.83).abs() < 0.01,
-        "at 12 mm {}",
-        m.spring_force(0.012)
-    );
+    assert!((m.spring_force(0.0) - 227.82).abs() < 0.01, "preload {}", m.spring_force(0.0));
+    assert!((m.spring_force(0.012) - 511.83).abs() < 0.01, "at 12 mm {}", m.spring_force(0.012));
     let h = 1e-7;
     let numeric = (m.spring_force(0.005 + h) - m.spring_force(0.005 - h)) / (2.0 * h);
     assert!((numeric - m.spring_stiffness(0.005)).abs() < 1e-3);
@@ -37,10 +29,7 @@ fn lugre_bristle_settles_at_g_of_v_times_sign() {
             z += dt * m.bristle_rate(v, z);
         }
         let expected = m.bristle_limit(v) * f64::signum(v);
-        assert!(
-            (z - expected).abs() < 1e-9 * 1e3,
-            "v = {v}: z = {z}, g(v) sgn(v) = {expected}"
-        );
+        assert!((z - expected).abs() < 1e-9 * 1e3, "v = {v}: z = {z}, g(v) sgn(v) = {expected}");
         assert!(m.bristle_rate(v, expected).abs() < 1e-12);
     }
     // Static friction sigma_0 (alpha_0 + alpha_1) = 30 N, Coulomb sigma_0 alpha_0 = 20 N.
@@ -56,12 +45,7 @@ fn sealed_chamber_pressure_follows_bulk_modulus_over_volume() {
     p.c_lb = 0.0;
     p.c_ld = 0.0;
     let m = Model::new(p).unwrap();
-    let s = PlantState {
-        lift: 0.005,
-        velocity: 0.3,
-        p_c: 4e6,
-        ..PlantState::at_rest(&p)
-    };
+    let s = PlantState { lift: 0.005, velocity: 0.3, p_c: 4e6, ..PlantState::at_rest(&p) };
     let rate = m.rhs(&s, 0.0).p_c;
     assert!((rate - (-p.beta_e / p.v_c * p.a_c * 0.3)).abs() < 1e-6 * rate.abs());
     // Integrated: a piston displacement dx changes P_C by -beta_e A_C dx / V_C.
@@ -73,11 +57,7 @@ fn sealed_chamber_pressure_follows_bulk_modulus_over_volume() {
     for _ in 0..steps {
         pc += dt * m.rhs(&PlantState { p_c: pc, ..s }, 0.0).p_c;
     }
-    assert!(
-        (pc - 4e6 - expected).abs() < 1e-9 * expected.abs(),
-        "{} vs {expected}",
-        pc - 4e6
-    );
+    assert!((pc - 4e6 - expected).abs() < 1e-9 * expected.abs(), "{} vs {expected}", pc - 4e6);
 }
 
 #[test]
@@ -104,10 +84,7 @@ fn orifice_law_is_c1_at_the_laminar_boundary() {
     assert!((outside - inside).abs() < 1e-6, "value jump");
     let slope_in = (m.orifice(dp - h) - m.orifice(dp - 2.0 * h)) / h;
     let slope_out = (m.orifice(dp + 2.0 * h) - m.orifice(dp + h)) / h;
-    assert!(
-        (slope_in - slope_out).abs() < 1e-3 * slope_out,
-        "{slope_in} vs {slope_out}"
-    );
+    assert!((slope_in - slope_out).abs() < 1e-3 * slope_out, "{slope_in} vs {slope_out}");
     assert_eq!(m.orifice(0.0), 0.0);
     assert_eq!(m.orifice(-5e5), -m.orifice(5e5));
     assert!((m.orifice(4e6) - (2.0 / p.rho * 4e6_f64).sqrt()).abs() < 1e-12);
@@ -118,13 +95,7 @@ fn pressures_stop_at_the_cavitation_floor() {
     let p = Params::default();
     let m = model();
     // Chamber D emptying while the valve opens fast, already at the floor.
-    let s = PlantState {
-        lift: 0.005,
-        velocity: -4.0,
-        p_d: p.p_min,
-        p_b: p.p_min,
-        ..PlantState::at_rest(&p)
-    };
+    let s = PlantState { lift: 0.005, velocity: -4.0, p_d: p.p_min, p_b: p.p_min, ..PlantState::at_rest(&p) };
     let d = m.rhs(&s, 0.0);
     assert!(d.p_d >= 0.0 && d.p_b >= 0.0, "{d:?}");
 }
@@ -164,14 +135,7 @@ fn port_rates_are_the_pressure_jacobian_of_chambers_b_and_d() {
     let p = Params::default();
     let m = model();
     for (p_b, p_d) in [(p.p_l + 3e3, p.p_l - 2e3), (p.p_l + 2e5, p.p_l - 1.5e5)] {
-        let s = PlantState {
-            lift: 0.004,
-            velocity: 0.5,
-            p_b,
-            p_d,
-            p_c: 5e6,
-            bristle: 0.0,
-        };
+        let s = PlantState { lift: 0.004, velocity: 0.5, p_b, p_d, p_c: 5e6, bristle: 0.0 };
         let (lb, ld) = m.port_rates(&s);
         let h = 1.0;
         let db = (m.rhs(&PlantState { p_b: p_b + h, ..s }, 1.0).p_b

@@ -51,25 +51,11 @@ pub struct BacksteppingGains {
 
 impl BacksteppingGains {
     /// Paper Table 3 (BIF).
-    pub const TABLE3: Self = Self {
-        k1: 100.0,
-        k2s1: 50.0,
-        k2s2: 50.0,
-        kvs1: 10.0,
-        kvs2: 10.0,
-        kvc: 1.0,
-        delay_offset_deg: 0.0,
-    };
+    pub const TABLE3: Self =
+        Self { k1: 100.0, k2s1: 50.0, k2s2: 50.0, kvs1: 10.0, kvs2: 10.0, kvc: 1.0, delay_offset_deg: 0.0 };
     /// Paper Table 4 (noBIF; k_vc unused).
-    pub const TABLE4: Self = Self {
-        k1: 300.0,
-        k2s1: 100.0,
-        k2s2: 100.0,
-        kvs1: 20.0,
-        kvs2: 20.0,
-        kvc: 0.0,
-        delay_offset_deg: 0.0,
-    };
+    pub const TABLE4: Self =
+        Self { k1: 300.0, k2s1: 100.0, k2s2: 100.0, kvs1: 20.0, kvs2: 20.0, kvc: 0.0, delay_offset_deg: 0.0 };
 
     pub fn validate(&self) -> crate::Result<()> {
         let gains = [
@@ -82,11 +68,7 @@ impl BacksteppingGains {
         ];
         for (name, value) in gains {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::Error::InvalidInput {
-                    name,
-                    value,
-                    allowed: "finite and >= 0",
-                });
+                return Err(crate::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
             }
         }
         crate::error::require_finite("delay_offset_deg", self.delay_offset_deg).map(|_| ())
@@ -131,11 +113,7 @@ impl BacksteppingConfig {
     }
 
     pub fn nobif() -> Self {
-        Self {
-            gains: BacksteppingGains::TABLE4,
-            integral_flow: false,
-            ..Self::bif()
-        }
+        Self { gains: BacksteppingGains::TABLE4, integral_flow: false, ..Self::bif() }
     }
 }
 
@@ -274,14 +252,8 @@ impl Controller for Backstepping {
         // Computable part of d alpha_2 / dt, eq. (39): chain rule through the
         // reference, the model of eq. (22) for dP_B/dt, dP_D/dt, and x2^' = a^.
         // The friction derivative keeps the bristle and viscous terms.
-        let measured = PlantState {
-            lift: r.lift,
-            velocity: v,
-            p_b: r.p_b,
-            p_c: r.p_c,
-            p_d: r.p_d,
-            bristle: obs.bristle,
-        };
+        let measured =
+            PlantState { lift: r.lift, velocity: v, p_b: r.p_b, p_c: r.p_c, p_d: r.p_d, bristle: obs.bristle };
         let [p_b_rate, _, p_d_rate] = model.pressure_rates(&measured, v, opening);
         let friction_rate = model.friction_coefficient(r.lift, v) * (p.sigma0 * z_rate + p.sigma2 * a)
             + friction * v * model.seal_deformation_gradient();
@@ -295,18 +267,10 @@ impl Controller for Backstepping {
             + p.c_lb * (r.p_c - r.p_b)
             + p.c_ld * (r.p_c - r.p_d)
             + p.a_c * v;
-        let drop = if flow_needed >= 0.0 {
-            p.p_h - r.p_c
-        } else {
-            r.p_c - p.p_l
-        };
+        let drop = if flow_needed >= 0.0 { p.p_h - r.p_c } else { r.p_c - p.p_l };
         let x_va = flow_needed / model.valve_flow_per_opening(drop);
         let x_vs = -(g.kvs1 + g.kvs2) / PA_PER_MPA * z3;
-        let x_vc = if self.config.integral_flow {
-            -g.kvc * self.integral_flow_error
-        } else {
-            0.0
-        };
+        let x_vc = if self.config.integral_flow { -g.kvc * self.integral_flow_error } else { 0.0 };
         let (lo, hi) = opening_range(&p);
         let x_v = (x_va + x_vs + x_vc).clamp(lo, hi);
 

@@ -49,14 +49,11 @@ impl ControllerKind {
 impl std::str::FromStr for ControllerKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or(Error::InvalidInput {
-                name: "controller",
-                value: f64::NAN,
-                allowed: "one of \"bif\", \"nobif\", \"pid\", \"none\"",
-            })
+        Self::ALL.into_iter().find(|k| k.name() == s).ok_or(Error::InvalidInput {
+            name: "controller",
+            value: f64::NAN,
+            allowed: "one of \"bif\", \"nobif\", \"pid\", \"none\"",
+        })
     }
 }
 

@@ -33,10 +33,7 @@ pub struct ObserverGains {
 
 impl Default for ObserverGains {
     fn default() -> Self {
-        Self {
-            lift_bandwidth: 3000.0,
-            pressure_bandwidth: 1000.0,
-        }
+        Self { lift_bandwidth: 3000.0, pressure_bandwidth: 1000.0 }
     }
 }
 
@@ -84,17 +81,8 @@ impl Observer {
             bristle: self.bristle,
         };
         let z_rate = model.bristle_rate(self.velocity, self.bristle);
-        let force = model.net_force(
-            &estimate,
-            model.friction_force(r.lift, self.velocity, self.bristle, z_rate),
-        );
-        self.acceleration = model.acceleration(
-            &PlantState {
-                lift: self.lift,
-                ..estimate
-            },
-            force,
-        );
+        let force = model.net_force(&estimate, model.friction_force(r.lift, self.velocity, self.bristle, z_rate));
+        self.acceleration = model.acceleration(&PlantState { lift: self.lift, ..estimate }, force);
         let [_, p_c_model, _] = model.pressure_rates(&estimate, self.velocity, opening);
 
         let e1 = r.lift - self.lift;
@@ -127,25 +115,12 @@ mod tests {
         let opening = -0.5;
         let mut p_c: f64 = p.p_l;
         for _ in 0..5000 {
-            let r = Readings {
-                lift: 0.0,
-                p_b: p.p_l,
-                p_c,
-                p_d: p.p_l,
-                spool: 0.0,
-            };
+            let r = Readings { lift: 0.0, p_b: p.p_l, p_c, p_d: p.p_l, spool: 0.0 };
             obs.update(&r, opening, &model, dt);
-            let state = PlantState {
-                p_c,
-                ..PlantState::at_rest(&p)
-            };
+            let state = PlantState { p_c, ..PlantState::at_rest(&p) };
             p_c += dt * (model.pressure_rates(&state, 0.0, opening)[1] + d4);
         }
-        assert!(
-            (obs.matched_disturbance - d4).abs() < 1e-3 * d4,
-            "x7^ = {}",
-            obs.matched_disturbance
-        );
+        assert!((obs.matched_disturbance - d4).abs() < 1e-3 * d4, "x7^ = {}", obs.matched_disturbance);
         assert!(p_c > p.p_l && p_c < 1.0e6, "P_C = {p_c}");
         assert_eq!(obs.velocity, 0.0, "the seated valve does not move in the observer");
     }
@@ -169,24 +144,11 @@ mod tests {
             let t = k as f64 * dt;
             let lift = 0.006 + amp * (w * t).sin();
             let accel = -amp * w * w * (w * t).sin();
-            let state = PlantState {
-                lift,
-                velocity: 0.0,
-                p_b: p.p_l,
-                p_c: 0.0,
-                p_d: p.p_l,
-                bristle: 0.0,
-            };
+            let state = PlantState { lift, velocity: 0.0, p_b: p.p_l, p_c: 0.0, p_d: p.p_l, bristle: 0.0 };
             // P_C that produces the true acceleration under the model.
             let other = model.net_force(&state, 0.0);
             let p_c = (p.m * accel - other) / p.a_c;
-            let r = Readings {
-                lift,
-                p_b: p.p_l,
-                p_c,
-                p_d: p.p_l,
-                spool: 0.0,
-            };
+            let r = Readings { lift, p_b: p.p_l, p_c, p_d: p.p_l, spool: 0.0 };
             obs.update(&r, 0.0, &model, dt);
             if k > 2000 {
                 worst = worst.max((obs.velocity - amp * w * (w * (t + dt)).cos()).abs());

@@ -30,29 +30,17 @@ pub struct PidGains {
 
 impl Default for PidGains {
     fn default() -> Self {
-        Self {
-            kp: 500.0,
-            ki: 0.5,
-            kd: 0.1,
-            derivative_filter: 2e-4,
-        }
+        Self { kp: 500.0, ki: 0.5, kd: 0.1, derivative_filter: 2e-4 }
     }
 }
 
 impl PidGains {
     pub fn validate(&self) -> crate::Result<()> {
-        for (name, value) in [
-            ("kp", self.kp),
-            ("ki", self.ki),
-            ("kd", self.kd),
-            ("derivative_filter", self.derivative_filter),
-        ] {
+        for (name, value) in
+            [("kp", self.kp), ("ki", self.ki), ("kd", self.kd), ("derivative_filter", self.derivative_filter)]
+        {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::Error::InvalidInput {
-                    name,
-                    value,
-                    allowed: "finite and >= 0",
-                });
+                return Err(crate::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
             }
         }
         Ok(())
@@ -73,14 +61,7 @@ impl Pid {
     pub fn new(gains: PidGains, nominal: Params) -> crate::Result<Self> {
         nominal.validate()?;
         gains.validate()?;
-        Ok(Self {
-            gains,
-            dt: nominal.control_period(),
-            nominal,
-            integral: 0.0,
-            derivative: 0.0,
-            previous_error: None,
-        })
+        Ok(Self { gains, dt: nominal.control_period(), nominal, integral: 0.0, derivative: 0.0, previous_error: None })
     }
 }
 

@@ -26,13 +26,7 @@ struct Coefficients {
     f3: f64,
 }
 
-const RK4: Coefficients = Coefficients {
-    e_half: 1.0,
-    half_phi1: 1.0,
-    f1: 1.0 / 6.0,
-    f2: 1.0 / 6.0,
-    f3: 1.0 / 6.0,
-};
+const RK4: Coefficients = Coefficients { e_half: 1.0, half_phi1: 1.0, f1: 1.0 / 6.0, f2: 1.0 / 6.0, f3: 1.0 / 6.0 };
 
 /// Series length where |z| < 1: the first dropped term is below 1e-18.
 const TERMS: usize = 16;
@@ -45,12 +39,7 @@ const SERIES: [[f64; 4]; TERMS] = {
     let mut j = 0;
     while j < TERMS {
         let jf = j as f64;
-        out[j] = [
-            1.0 / fact1,
-            (jf + 1.0) * (jf + 1.0) / fact3,
-            (jf + 1.0) / fact3,
-            (1.0 - jf) / fact3,
-        ];
+        out[j] = [1.0 / fact1, (jf + 1.0) * (jf + 1.0) / fact3, (jf + 1.0) / fact3, (1.0 - jf) / fact3];
         fact1 *= jf + 2.0;
         fact3 *= jf + 4.0;
         j += 1;
@@ -66,13 +55,7 @@ fn coefficients(z: f64) -> Coefficients {
     let e_half = w.exp();
     if z.abs() < 1.0 {
         let horner = |k: usize, x: f64| SERIES.iter().rev().fold(0.0, |acc, c| acc * x + c[k]);
-        return Coefficients {
-            e_half,
-            half_phi1: horner(0, w),
-            f1: horner(1, z),
-            f2: horner(2, z),
-            f3: horner(3, z),
-        };
+        return Coefficients { e_half, half_phi1: horner(0, w), f1: horner(1, z), f2: horner(2, z), f3: horner(3, z) };
     }
     let e = e_half * e_half;
     let inv_z3 = 1.0 / (z * z * z);

@@ -120,15 +120,12 @@ mod tests {
         let etd = global_error(Method::EtdRk4, &sys, [1.0], 1.0, 1000, exact);
         assert!(etd < 1e-6, "ETD-RK4 error {etd}");
         let rk4 = global_error(Method::Rk4, &sys, [1.0], 10.0 * h, 10, exact);
-        assert!(!(rk4 < 1.0), "plain RK4 should blow up here, error {rk4}");
+        assert!(rk4.is_nan() || rk4 > 1.0, "plain RK4 should blow up here, error {rk4}");
         // Without a stiff part it is classical RK4 (up to rounding).
         let osc = Oscillator(3.0);
-        let e1 = global_error(Method::EtdRk4, &osc, [1.0, 0.0], 2.0, 100, |t| {
-            [(3.0 * t).cos(), -3.0 * (3.0 * t).sin()]
-        });
-        let e2 = global_error(Method::Rk4, &osc, [1.0, 0.0], 2.0, 100, |t| {
-            [(3.0 * t).cos(), -3.0 * (3.0 * t).sin()]
-        });
+        let e1 =
+            global_error(Method::EtdRk4, &osc, [1.0, 0.0], 2.0, 100, |t| [(3.0 * t).cos(), -3.0 * (3.0 * t).sin()]);
+        let e2 = global_error(Method::Rk4, &osc, [1.0, 0.0], 2.0, 100, |t| [(3.0 * t).cos(), -3.0 * (3.0 * t).sin()]);
         assert!((e1 - e2).abs() < 1e-9 * e2, "{e1} vs {e2}");
     }
 
@@ -137,19 +134,11 @@ mod tests {
         let forced_exact = |t: f64| [0.5 * (t.cos() + t.sin()) + (2.0 - 0.5) * (-t).exp()];
         let w = 3.0;
         let osc_exact = move |t: f64| [(w * t).cos(), -w * (w * t).sin()];
-        for (method, order) in [
-            (Method::Euler, 1.0),
-            (Method::Heun, 2.0),
-            (Method::Rk4, 4.0),
-            (Method::EtdRk4, 4.0),
-        ] {
+        for (method, order) in [(Method::Euler, 1.0), (Method::Heun, 2.0), (Method::Rk4, 4.0), (Method::EtdRk4, 4.0)] {
             let p1 = observed_order(method, &Forced, [2.0], forced_exact);
             let p2 = observed_order(method, &Oscillator(w), [1.0, 0.0], osc_exact);
             for p in [p1, p2] {
-                assert!(
-                    (p - order).abs() < 0.15,
-                    "{method:?}: observed order {p}, expected {order}"
-                );
+                assert!((p - order).abs() < 0.15, "{method:?}: observed order {p}, expected {order}");
             }
         }
     }
