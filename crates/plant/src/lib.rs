@@ -7,6 +7,19 @@
 //! (Fig. 2, eqs. 18-20), the backstepping controllers BIF and noBIF
 //! (section 4) and the PID comparison, per-cycle metrics and a closed-loop
 //! runner. Pure Rust; the Python bindings live in another crate.
+//!
+//! ```
+//! use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig};
+//!
+//! let params = Params::default(); // the true plant; the controller gets its nominal copy
+//! let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012))?; // 1200 r/min, 12 mm
+//! let controller = AnyController::paper(ControllerKind::Bif, params)?;
+//! let mut sim = ClosedLoop::new(params, controller, schedule, SimConfig::default())?;
+//! let cycles = sim.run_cycles(2, None)?; // 2 engine cycles, 10 000 ticks of 20 us
+//! let last = cycles.last().unwrap();
+//! assert!(last.max_abs_error < 1e-3 && last.seating_velocity < 0.5);
+//! # Ok::<(), fvvha_plant::Error>(())
+//! ```
 
 pub mod cases;
 pub mod control;
