@@ -18,14 +18,14 @@ fn bench_ticks(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed_loop_tick");
     group.throughput(Throughput::Elements(1));
     let default = SimConfig::default();
-    let etd5 = SimConfig { method: Method::EtdRk4, substeps: 5, ..default };
+    let etd6 = SimConfig { method: Method::EtdRk4, substeps: 6, ..default };
     let rk4x16 = SimConfig { substeps: 16, ..default };
     let cases = [
         ("bif_rk4x8_default", ControllerKind::Bif, default),
         ("nobif_rk4x8", ControllerKind::NoBif, default),
         ("pid_rk4x8", ControllerKind::Pid, default),
         ("none_rk4x8", ControllerKind::None, default),
-        ("bif_etd_rk4x5", ControllerKind::Bif, etd5),
+        ("bif_etd_rk4x6", ControllerKind::Bif, etd6),
         ("bif_rk4x16", ControllerKind::Bif, rk4x16),
     ];
     for (name, kind, config) in cases {

@@ -24,6 +24,7 @@
 pub mod cases;
 pub mod control;
 pub mod error;
+pub mod math;
 pub mod metrics;
 pub mod ode;
 pub mod params;

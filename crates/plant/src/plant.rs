@@ -182,7 +182,7 @@ impl Model {
             // The Stribeck term no longer changes the sum in double precision.
             return self.params.alpha0;
         }
-        self.params.alpha0 + self.params.alpha1 * (-r2).exp()
+        self.params.alpha0 + self.params.alpha1 * crate::math::exp(-r2)
     }
 
     /// Bristle rate dz/dt = v - |v| z / g(v), eq. (22) \[m/s\].
@@ -202,7 +202,7 @@ impl Model {
         if lift == 0.0 {
             return mu; // seated: delta = e^0, skip the call
         }
-        mu * (lift * self.inv_four_x_max).exp()
+        mu * crate::math::exp(lift * self.inv_four_x_max)
     }
 
     /// d delta / d y divided by delta, eq. (16) \[1/m\].
@@ -308,28 +308,28 @@ pub fn plant_rhs(s: &PlantState, x_v: f64, model: &Model) -> PlantState {
 /// dynamics), interpolated quadratically in between, held at the spool stops
 /// and passed through the dead band (eq. 13) to give the real opening.
 pub(crate) struct PlantOverSubstep<'a> {
-    pub model: &'a Model,
-    pub t0: f64,
-    pub h: f64,
-    /// Free spool position at t0, t0 + h/2 and t0 + h.
-    pub spool: [f64; 3],
+    model: &'a Model,
+    t0: f64,
+    inv_h: f64,
+    /// Coefficients (A, B, C) of the spool interpolant A s^2 + B s + C, s = (t - t0)/h.
+    spool: (f64, f64, f64),
 }
 
 /// Most split points a substep can have: two roots at each of four levels.
 pub(crate) const MAX_PIECE_BOUNDS: usize = 10;
 
-impl PlantOverSubstep<'_> {
-    /// Coefficients (A, B, C) of the spool interpolant A s^2 + B s + C, s = (t - t0)/h.
-    #[inline]
-    fn spool_polynomial(&self) -> (f64, f64, f64) {
-        let [a, m, b] = self.spool;
-        (2.0 * a - 4.0 * m + 2.0 * b, -3.0 * a + 4.0 * m - b, a)
+impl<'a> PlantOverSubstep<'a> {
+    /// The substep \[t0, t0 + h\] with the free spool position at its start,
+    /// middle and end.
+    pub(crate) fn new(model: &'a Model, t0: f64, h: f64, spool: [f64; 3]) -> Self {
+        let [a, m, b] = spool;
+        Self { model, t0, inv_h: 1.0 / h, spool: (2.0 * a - 4.0 * m + 2.0 * b, -3.0 * a + 4.0 * m - b, a) }
     }
 
     #[inline]
     fn opening_at(&self, t: f64) -> f64 {
-        let (qa, qb, qc) = self.spool_polynomial();
-        let s = (t - self.t0) / self.h;
+        let (qa, qb, qc) = self.spool;
+        let s = (t - self.t0) * self.inv_h;
         let p = self.model.params();
         dead_band(((qa * s + qb) * s + qc).clamp(-p.spool_limit, p.spool_limit), p)
     }
@@ -340,7 +340,7 @@ impl PlantOverSubstep<'_> {
     /// between them is integrated separately. Returns the count of entries.
     #[inline]
     pub(crate) fn smooth_pieces(&self, bounds: &mut [f64; MAX_PIECE_BOUNDS]) -> usize {
-        let (qa, qb, qc) = self.spool_polynomial();
+        let (qa, qb, qc) = self.spool;
         let p = self.model.params();
         let mut n = 1;
         bounds[0] = 0.0;

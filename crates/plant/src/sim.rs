@@ -161,7 +161,7 @@ impl ClosedLoop {
         let mut landing: Option<f64> = None;
         for _ in 0..self.config.substeps {
             let spool = self.valve.advance_substep();
-            let ode = PlantOverSubstep { model: &self.model, t0: 0.0, h, spool };
+            let ode = PlantOverSubstep::new(&self.model, 0.0, h, spool);
             let before = self.state;
             let mut bounds = [0.0; MAX_PIECE_BOUNDS];
             let pieces = ode.smooth_pieces(&mut bounds);

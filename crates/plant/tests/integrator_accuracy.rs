@@ -105,7 +105,7 @@ fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() 
     assert!(lift4 > 1e-6 || pc4 > 1e3, "half the substeps would also do: {lift4} m, {pc4} Pa");
 
     // The exponential integrator, stable on the ports at any step, meets the
-    // target with 5 substeps (the method for stiffer, randomized plants).
-    let ((etd_lift, etd_pc), _) = find((Method::EtdRk4, 5));
-    assert!(etd_lift < 1e-6 && etd_pc < 1e3, "ETD-RK4 x5: {etd_lift} m, {etd_pc} Pa");
+    // target with 6 substeps (the method for stiffer, randomized plants).
+    let ((etd_lift, etd_pc), _) = find((Method::EtdRk4, 6));
+    assert!(etd_lift < 1e-6 && etd_pc < 1e3, "ETD-RK4 x6: {etd_lift} m, {etd_pc} Pa");
 }

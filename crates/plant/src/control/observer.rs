@@ -88,7 +88,8 @@ impl Observer {
         let e1 = r.lift - self.lift;
         let g = model.bristle_limit(self.velocity);
         let bristle_target = g.copysign(self.velocity);
-        self.bristle = bristle_target + (self.bristle - bristle_target) * (-self.velocity.abs() / g * dt).exp();
+        self.bristle =
+            bristle_target + (self.bristle - bristle_target) * crate::math::exp(-self.velocity.abs() / g * dt);
         self.lift += dt * (self.velocity + 2.0 * wo * e1);
         self.velocity += dt * (self.acceleration + wo * wo * e1);
 

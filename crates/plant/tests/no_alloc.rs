@@ -1,0 +1,43 @@
+//! A closed-loop tick does not touch the heap.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use fvvha_plant::sensors::{Channel, SensorConfig};
+use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn ticks_and_recording_into_reserved_capacity_allocate_nothing() {
+    let p = Params::default();
+    let schedule = LiftSchedule::new(vec![CycleSpec::paper(1200.0, 0.012), CycleSpec::paper(1200.0, 0.008)]).unwrap();
+    let sensors = SensorConfig { lift: Channel { noise_std: 1e-6, quantum: 1e-6 }, ..SensorConfig::default() };
+    for kind in [ControllerKind::Bif, ControllerKind::NoBif, ControllerKind::Pid] {
+        let controller = AnyController::paper(kind, p).unwrap();
+        let mut sim =
+            ClosedLoop::new(p, controller, schedule.clone(), SimConfig { sensors, ..SimConfig::default() }).unwrap();
+        let mut trajectory = Trajectory::with_capacity(12_000, 1);
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for _ in 0..12_000 {
+            let report = sim.tick(0.1).unwrap();
+            trajectory.record(&report);
+        }
+        assert_eq!(ALLOCATIONS.load(Ordering::Relaxed) - before, 0, "{kind:?} allocated while ticking");
+        assert_eq!(trajectory.len(), 12_000);
+    }
+}
