@@ -15,6 +15,9 @@ pub enum Error {
     /// A run-time input (command, reference, schedule entry, option) is invalid.
     #[error("invalid input `{name}` = {value}: must be {allowed}")]
     InvalidInput { name: &'static str, value: f64, allowed: &'static str },
+    /// A parameter name that the parameter set does not have.
+    #[error("unknown parameter `{0}`")]
+    UnknownParameter(String),
     /// A parameter file could not be read, parsed or written.
     #[error("parameter file `{path}`: {message}")]
     ParameterFile { path: String, message: String },

@@ -63,7 +63,7 @@ macro_rules! define_params {
         #[serde(deny_unknown_fields, default)]
         pub struct Params {
             $(
-                #[doc = concat!($symbol, " [", $unit, "], default ", stringify!($default), "; ", $source, ".")]
+                #[doc = concat!($symbol, " \\[", $unit, "\\], default ", stringify!($default), "; ", $source, ".")]
                 pub $field: f64,
             )*
         }
@@ -96,10 +96,7 @@ macro_rules! define_params {
             pub fn set(&mut self, name: &str, value: f64) -> Result<()> {
                 match name {
                     $( stringify!($field) => self.$field = value, )*
-                    _ => return Err(Error::ParameterFile {
-                        path: String::from("<mapping>"),
-                        message: format!("unknown parameter `{name}`"),
-                    }),
+                    _ => return Err(Error::UnknownParameter(name.to_string())),
                 }
                 Ok(())
             }
@@ -334,6 +331,7 @@ mod tests {
         assert!(err.to_string().contains("unknown field `mass`"), "{err}");
         let err = Params::from_str_with_format("m = -0.2\n", false, "inline").unwrap_err();
         assert!(matches!(err, Error::InvalidParameter { field: "m", .. }), "{err}");
+        assert_eq!(Params::default().set("mass", 1.0), Err(Error::UnknownParameter("mass".into())));
         let missing = Params::load(dir.join("missing.toml")).unwrap_err();
         assert!(missing.to_string().contains("missing.toml"), "{missing}");
         std::fs::remove_dir_all(&dir).ok();

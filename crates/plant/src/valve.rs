@@ -112,8 +112,8 @@ impl ProportionalValve {
     /// without the stops; then commits the end state, at the stop (velocity 0)
     /// if the free motion reached it. Commands never exceed the stops, so a
     /// spool that reaches a stop stays there until the command falls back,
-    /// and the interpolant clamped to the stops (see
-    /// [`crate::plant::PlantOverSubstep`]) is the true motion.
+    /// and the interpolant clamped to the stops (the plant's substep) is the
+    /// true motion.
     #[inline]
     pub fn advance_substep(&mut self) -> [f64; 3] {
         let [[a, b], [c, d]] = self.half_step;

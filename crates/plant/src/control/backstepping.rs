@@ -212,9 +212,6 @@ impl Controller for Backstepping {
     }
 
     fn command(&mut self, t: f64, r: &Readings, schedule: &LiftSchedule) -> f64 {
-        let model = self.nominal;
-        let p = *model.params();
-        let g = self.config.gains;
         let cycle = schedule.cycle_at(t);
         if self.cycle.map(|c| c.index) != Some(cycle.index) {
             if let Some(finished) = self.cycle {
@@ -224,14 +221,17 @@ impl Controller for Backstepping {
             self.crossings = HalfLiftCrossings::new(cycle.spec.max_lift);
         }
         self.crossings.observe(t, r.lift);
-        let opening = dead_band(r.spool, &p);
-        self.observer.update(r, opening, &model, self.dt);
+        let model = &self.nominal;
+        let p = model.params();
+        let g = self.config.gains;
+        let opening = dead_band(r.spool, p);
+        self.observer.update(r, opening, model, self.dt);
         let obs = self.observer;
         let v = obs.velocity;
         let a = obs.acceleration;
 
         // Tuned reference x_1d' (eqs. 18-20); the feedback tracks it (PHYSICS-NOTES).
-        let x1d = schedule.sample_advanced(t, self.delay_deg());
+        let x1d = schedule.sample_advanced(t, self.measured_delay_deg + g.delay_offset_deg);
 
         // Step 1, eqs. (24)-(36).
         let k1 = g.k1;
@@ -271,16 +271,16 @@ impl Controller for Backstepping {
         let x_va = flow_needed / model.valve_flow_per_opening(drop);
         let x_vs = -(g.kvs1 + g.kvs2) / PA_PER_MPA * z3;
         let x_vc = if self.config.integral_flow { -g.kvc * self.integral_flow_error } else { 0.0 };
-        let (lo, hi) = opening_range(&p);
+        let (lo, hi) = opening_range(p);
         let x_v = (x_va + x_vs + x_vc).clamp(lo, hi);
 
         // Step 3, eqs. (52)-(54).
-        let u = dead_zone_inverse(x_v, &p).clamp(-p.spool_limit, p.spool_limit);
+        let u = dead_zone_inverse(x_v, p).clamp(-p.spool_limit, p.spool_limit);
 
         if self.config.integral_flow {
             // Eqs. (45)-(46): z_4 = x_v - x_vd, the measured real opening
             // against the opening the last command asked for (eqs. 12-13).
-            let z4 = opening - dead_band(self.previous_command, &p);
+            let z4 = opening - dead_band(self.previous_command, p);
             let pc = r.p_c.clamp(p.p_l, p.p_h);
             let roots = (2.0 / p.rho * (p.p_h - pc)).sqrt() + (2.0 / p.rho * (pc - p.p_l)).sqrt();
             self.integral_flow_error += self.dt * p.c_dc * p.omega * z4 * roots / M3_PER_CM3;
