@@ -23,6 +23,7 @@ lint:
 # Regenerates the tables the README shows.
 tables:
 	$(CARGO) run --release -q -p fvvha-plant --example paper_cases
+	$(CARGO) run --release -q -p fvvha-plant --example mismatch
 	$(CARGO) run --release -q -p fvvha-plant --example valve_lag
 	$(CARGO) run --release -q -p fvvha-plant --example params_table
 	$(CARGO) test -q -p fvvha-plant --test integrator_accuracy -- --nocapture
