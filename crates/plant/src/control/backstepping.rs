@@ -231,14 +231,14 @@ impl Controller for Backstepping {
         let a = obs.acceleration;
 
         // Tuned reference x_1d' (eqs. 18-20); the feedback tracks it (PHYSICS-NOTES).
-        let x1d = schedule.sample_advanced(t, self.measured_delay_deg + g.delay_offset_deg);
+        let x1d = schedule.sample_advanced(t, self.delay_deg());
 
         // Step 1, eqs. (24)-(36).
         let k1 = g.k1;
         let k2 = (g.k2s1 + g.k2s2) * PA_PER_MPA;
         let z1 = r.lift - x1d.lift;
         let z1_rate = v - x1d.velocity;
-        let z2 = z1_rate + k1 * z1; // z_2 = x2^ - x_2eq, x_2eq = x1d'' - k1 z1
+        let z2 = z1_rate + k1 * z1; // z_2 = x2^ - x_2eq with x_2eq = dx_1d'/dt - k1 z1 (eq. 26)
         let z_rate = model.bristle_rate(v, obs.bristle);
         let friction = model.friction_force(r.lift, v, obs.bristle, z_rate);
         // Forces other than P_C A_C (eq. 30's bracket; m g kept from eq. 1).
