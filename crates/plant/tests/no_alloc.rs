@@ -1,17 +1,26 @@
 //! A closed-loop tick does not touch the heap.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use fvvha_plant::sensors::{Channel, SensorConfig};
 use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory};
 
+/// Counts the allocations of this thread only: the test harness allocates on
+/// its own threads meanwhile.
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -32,12 +41,12 @@ fn ticks_and_recording_into_reserved_capacity_allocate_nothing() {
         let mut sim =
             ClosedLoop::new(p, controller, schedule.clone(), SimConfig { sensors, ..SimConfig::default() }).unwrap();
         let mut trajectory = Trajectory::with_capacity(12_000, 1);
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         for _ in 0..12_000 {
             let report = sim.tick(0.1).unwrap();
             trajectory.record(&report);
         }
-        assert_eq!(ALLOCATIONS.load(Ordering::Relaxed) - before, 0, "{kind:?} allocated while ticking");
+        assert_eq!(allocations() - before, 0, "{kind:?} allocated while ticking");
         assert_eq!(trajectory.len(), 12_000);
     }
 }
