@@ -4,6 +4,7 @@
 use fvvha_plant::params::{Rule, FIELDS};
 use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 /// Every parameter of the plant scaled by its own factor in [0.5, 2]; the
 /// sample rate stays at 50 kHz, and sets that fail validation are skipped.
@@ -25,7 +26,8 @@ fn command_sequence() -> impl Strategy<Value = Vec<(f64, u8)>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    // A fixed seed keeps CI reproducible; widen `cases` or change the seed to explore.
+    #![proptest_config(ProptestConfig { cases: 48, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     #[test]
     fn random_plants_and_commands_stay_finite(p in perturbed_params(), commands in command_sequence(), bif in any::<bool>()) {
