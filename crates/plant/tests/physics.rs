@@ -148,3 +148,18 @@ fn port_rates_are_the_pressure_jacobian_of_chambers_b_and_d() {
         assert!((ld - dd).abs() < 1e-5 * dd.abs(), "{ld} vs {dd}");
     }
 }
+
+#[test]
+fn the_shipped_slow_valve_file_loads_and_slows_the_spool() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/slow-valve.toml");
+    let p = Params::load(path).unwrap();
+    assert_eq!((p.valve_dead_time, p.valve_natural_frequency), (5e-4, 150.0));
+    assert_eq!(Params { valve_dead_time: 0.0, valve_natural_frequency: 40000.0, ..p }, Params::default());
+    // A step command reaches the spool only after the dead time.
+    let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
+    let mut sim = ClosedLoop::new(p, AnyController::None, schedule, SimConfig::default()).unwrap();
+    for _ in 0..25 {
+        assert_eq!(sim.tick(5.0).unwrap().spool, 0.0);
+    }
+    assert!(sim.tick(5.0).unwrap().spool > 0.0);
+}
