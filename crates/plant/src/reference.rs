@@ -130,10 +130,6 @@ impl CycleAt {
     pub fn crank_angle(&self, t: f64) -> f64 {
         (t - self.start) * deg_per_second(self.spec.rpm)
     }
-
-    pub fn end(&self) -> f64 {
-        self.start + self.spec.period()
-    }
 }
 
 /// A sequence of engine cycles; after the last listed cycle the last one

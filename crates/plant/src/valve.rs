@@ -130,11 +130,6 @@ impl ProportionalValve {
         }
         [start.0, mid.0, end.0]
     }
-
-    /// The spool stops \[opening units\].
-    pub fn limit(&self) -> f64 {
-        self.limit
-    }
 }
 
 #[cfg(test)]
