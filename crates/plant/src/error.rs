@@ -21,6 +21,9 @@ pub enum Error {
     /// A parameter file could not be read, parsed or written.
     #[error("parameter file `{path}`: {message}")]
     ParameterFile { path: String, message: String },
+    /// A configuration (of an environment task) could not be parsed or is inconsistent.
+    #[error("invalid configuration: {0}")]
+    Config(String),
     /// The simulation produced a non-finite state.
     #[error("numerical failure at tick {tick} (t = {time:.6} s): {state}")]
     NumericalFailure { tick: u64, time: f64, state: String },

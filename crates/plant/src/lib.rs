@@ -33,12 +33,14 @@ pub mod reference;
 pub mod rng;
 pub mod sensors;
 pub mod sim;
+pub mod task;
 pub mod valve;
 
-pub use control::{AnyController, Controller, ControllerKind};
+pub use control::{AnyController, BacksteppingGains, Controller, ControllerKind};
 pub use error::{Error, Result};
 pub use metrics::CycleMetrics;
 pub use params::Params;
 pub use plant::{plant_rhs, Model, PlantState};
 pub use reference::{CycleSpec, LiftSchedule};
 pub use sim::{ClosedLoop, SimConfig, Trajectory};
+pub use task::{ActionMode, Scenario, Task, TaskConfig};
