@@ -73,6 +73,44 @@ pub struct CycleMetrics {
     pub command_rms: f64,
 }
 
+impl CycleMetrics {
+    /// Names of [`CycleMetrics::to_array`]'s entries (SI, delays in deg CA).
+    pub const NAMES: [&'static str; 12] = [
+        "cycle",
+        "rpm",
+        "max_lift",
+        "max_abs_error",
+        "rms_error",
+        "overshoot",
+        "seating_velocity",
+        "landed",
+        "opening_delay_deg",
+        "closing_delay_deg",
+        "delay_deg",
+        "command_rms",
+    ];
+
+    /// The metrics as numbers, in the order of [`CycleMetrics::NAMES`]:
+    /// `landed` as 0/1, a delay that could not be measured as NaN.
+    pub fn to_array(&self) -> [f64; 12] {
+        let delay = |d: Option<f64>| d.unwrap_or(f64::NAN);
+        [
+            self.cycle as f64,
+            self.rpm,
+            self.max_lift,
+            self.max_abs_error,
+            self.rms_error,
+            self.overshoot,
+            self.seating_velocity,
+            f64::from(u8::from(self.landed)),
+            delay(self.opening_delay_deg),
+            delay(self.closing_delay_deg),
+            delay(self.delay_deg),
+            self.command_rms,
+        ]
+    }
+}
+
 /// Accumulates one cycle's metrics tick by tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleAccumulator {

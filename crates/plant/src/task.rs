@@ -394,6 +394,10 @@ impl Task {
     pub fn sim(&self) -> &ClosedLoop {
         &self.sim
     }
+    /// The closed loop of the current episode, to run it without an agent.
+    pub fn sim_mut(&mut self) -> &mut ClosedLoop {
+        &mut self.sim
+    }
     /// Engine cycles per episode.
     pub fn cycles(&self) -> u64 {
         self.cycles
@@ -435,7 +439,7 @@ impl Task {
     }
 
     /// Checks an action before any of it is applied.
-    fn check_action(&self, action: &[f64]) -> Result<()> {
+    pub fn check_action(&self, action: &[f64]) -> Result<()> {
         if action.len() != self.action_dim() {
             return Err(Error::InvalidInput {
                 name: "action",
@@ -510,8 +514,9 @@ impl Task {
         outcome.reward = outcome.tracking + outcome.effort + outcome.seating;
         self.steps += 1;
         let cycles_done = self.sim.schedule().cycle_at(self.sim.time()).index;
-        outcome.truncated = outcome.terminated.is_none()
-            && (cycles_done >= self.cycles || self.config.max_episode_steps.is_some_and(|m| self.steps >= m));
+        // The step limit truncates like Gymnasium's TimeLimit (also on a terminating step).
+        outcome.truncated = (outcome.terminated.is_none() && cycles_done >= self.cycles)
+            || self.config.max_episode_steps.is_some_and(|m| self.steps >= m);
         if !matches!(outcome.terminated, Some(Termination::NumericalFailure(_))) {
             self.write_observation();
         }

@@ -1,0 +1,468 @@
+//! Python bindings of `fvvha-plant`: the private extension module
+//! `fvvha_gym._core`. It converts and forwards; the task, the plant and the
+//! controllers live in the plant crate. Errors of the plant crate map one
+//! variant to one Python exception class; no panic reaches Python.
+
+use std::collections::BTreeMap;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use fvvha_plant::metrics::CycleMetrics;
+use fvvha_plant::params::FIELDS;
+use fvvha_plant::task::{Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES, OBS_BOUND};
+use fvvha_plant::{Error, Model, Params, PlantState, Task, TaskConfig, Trajectory};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+
+create_exception!(
+    _core,
+    InvalidParameterError,
+    PyValueError,
+    "A plant parameter is unknown, out of range or inconsistent."
+);
+create_exception!(_core, InvalidInputError, PyValueError, "An action, option or configuration value is invalid.");
+create_exception!(_core, ParameterFileError, PyValueError, "A parameter file could not be read or parsed.");
+create_exception!(_core, NumericalFailureError, PyRuntimeError, "The simulation produced a non-finite state.");
+
+fn to_py(error: Error) -> PyErr {
+    let message = error.to_string();
+    match error {
+        Error::InvalidParameter { .. } | Error::InconsistentParameters { .. } | Error::UnknownParameter(_) => {
+            InvalidParameterError::new_err(message)
+        }
+        Error::InvalidInput { .. } | Error::Config(_) => InvalidInputError::new_err(message),
+        Error::ParameterFile { .. } => ParameterFileError::new_err(message),
+        Error::NumericalFailure { .. } => NumericalFailureError::new_err(message),
+    }
+}
+
+/// Runs `f` with the GIL released, turning a panic into a Python
+/// `RuntimeError` instead of pyo3's `PanicException`.
+fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, Error> + Send) -> PyResult<T> {
+    let outcome = py.detach(|| catch_unwind(AssertUnwindSafe(f)));
+    match outcome {
+        Ok(result) => result.map_err(to_py),
+        Err(panic) => {
+            let text = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(PyRuntimeError::new_err(format!("internal error in the simulation (please report it): {text}")))
+        }
+    }
+}
+
+/// When an environment of the batch resets itself after its episode ended.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Autoreset {
+    /// Never: the caller resets (single environments).
+    Disabled,
+    /// Gymnasium's NEXT_STEP: the step after the end returns the reset.
+    NextStep,
+    /// SB3's and Gymnasium's SAME_STEP: the ending step returns the reset
+    /// observation and the final one separately.
+    SameStep,
+}
+
+/// One environment's result of a batch step.
+enum Row {
+    Stepped(fvvha_plant::task::StepOutcome),
+    Reset,
+}
+
+/// `num_envs` tasks stepped together, in parallel, with the GIL released.
+#[pyclass(module = "fvvha_gym._core")]
+struct TaskBatch {
+    tasks: Vec<Task>,
+    autoreset: Autoreset,
+    needs_reset: Vec<bool>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+const TERMINATION_NONE: i8 = 0;
+const TERMINATION_LIFT_ERROR: i8 = 1;
+const TERMINATION_NUMERICAL_FAILURE: i8 = 2;
+
+impl TaskBatch {
+    fn obs_dim(&self) -> usize {
+        self.tasks[0].obs_dim()
+    }
+
+    fn observations(&self) -> Array2<f32> {
+        let d = self.obs_dim();
+        let mut obs = Array2::zeros((self.tasks.len(), d));
+        for (mut row, task) in obs.rows_mut().into_iter().zip(&self.tasks) {
+            row.as_slice_mut()
+                .expect("rows of a standard-layout array are contiguous")
+                .copy_from_slice(task.observation());
+        }
+        obs
+    }
+
+    /// Runs `f` over all tasks on the batch's pool (or serially with one thread).
+    fn for_each<R: Send>(
+        &mut self,
+        py: Python<'_>,
+        f: impl Fn(usize, &mut Task, &mut bool) -> Result<R, Error> + Send + Sync,
+    ) -> PyResult<Vec<R>> {
+        let (tasks, flags, pool) = (&mut self.tasks, &mut self.needs_reset, &self.pool);
+        detached(py, move || {
+            let run = || -> Result<Vec<R>, Error> {
+                tasks.par_iter_mut().zip(flags.par_iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect()
+            };
+            match pool {
+                Some(pool) => pool.install(run),
+                None => tasks.iter_mut().zip(flags.iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect(),
+            }
+        })
+    }
+}
+
+#[pymethods]
+impl TaskBatch {
+    /// One task per JSON configuration; `autoreset` is "disabled",
+    /// "next_step" or "same_step"; `num_threads` None uses every core.
+    #[new]
+    #[pyo3(signature = (configs, autoreset, num_threads=None))]
+    fn new(configs: Vec<String>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
+        if configs.is_empty() {
+            return Err(InvalidInputError::new_err("num_envs must be >= 1"));
+        }
+        let autoreset = match autoreset {
+            "disabled" => Autoreset::Disabled,
+            "next_step" => Autoreset::NextStep,
+            "same_step" => Autoreset::SameStep,
+            other => {
+                return Err(InvalidInputError::new_err(format!(
+                    "autoreset must be \"disabled\", \"next_step\" or \"same_step\", not {other:?}"
+                )))
+            }
+        };
+        let tasks = configs
+            .iter()
+            .map(|c| TaskConfig::from_json(c).and_then(Task::new))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(to_py)?;
+        if tasks.iter().any(|t| t.obs_dim() != tasks[0].obs_dim() || t.action_dim() != tasks[0].action_dim()) {
+            return Err(InvalidInputError::new_err("all environments of a batch need the same action_mode"));
+        }
+        let pool = match num_threads {
+            Some(0) => return Err(InvalidInputError::new_err("num_threads must be >= 1")),
+            Some(1) => None,
+            Some(n) => Some(n),
+            None => (rayon::current_num_threads() > 1).then(rayon::current_num_threads),
+        }
+        .map(|n| rayon::ThreadPoolBuilder::new().num_threads(n).build())
+        .transpose()
+        .map_err(|e| PyRuntimeError::new_err(format!("could not start the thread pool: {e}")))?;
+        Ok(Self { needs_reset: vec![false; tasks.len()], tasks, autoreset, pool })
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.tasks.len()
+    }
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+    #[getter(obs_dim)]
+    fn py_obs_dim(&self) -> usize {
+        self.obs_dim()
+    }
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.tasks[0].action_dim()
+    }
+    #[getter]
+    fn observation_names(&self) -> Vec<&'static str> {
+        let gains = if self.obs_dim() > OBSERVATION_NAMES.len() { &GAIN_FACTOR_NAMES[..] } else { &[] };
+        OBSERVATION_NAMES.iter().chain(gains).copied().collect()
+    }
+    /// Engine cycles per episode of each environment.
+    #[getter]
+    fn cycles(&self) -> Vec<u64> {
+        self.tasks.iter().map(Task::cycles).collect()
+    }
+    /// The true (possibly randomized) plant parameters of each environment's episode.
+    fn true_params(&self) -> Vec<BTreeMap<&'static str, f64>> {
+        self.tasks.iter().map(|t| params_map(t.sim().params())).collect()
+    }
+    /// Cycle specifications of each environment's episode (rpm, max_lift \[m\], ...).
+    fn schedules(&self) -> Vec<Vec<[f64; 5]>> {
+        let spec = |c: &fvvha_plant::CycleSpec| [c.rpm, c.max_lift, c.open_angle, c.duration, c.ramp];
+        self.tasks.iter().map(|t| t.sim().schedule().cycles().iter().map(spec).collect()).collect()
+    }
+
+    /// Resets the environments whose `mask` entry is true (all when None);
+    /// `seeds[i]` None continues environment i's seed stream. Returns the
+    /// observations of every environment.
+    #[pyo3(signature = (seeds, mask=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Vec<Option<u64>>,
+        mask: Option<Vec<bool>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let n = self.tasks.len();
+        if seeds.len() != n || mask.as_ref().is_some_and(|m| m.len() != n) {
+            return Err(InvalidInputError::new_err(format!("seeds and mask need one entry per environment ({n})")));
+        }
+        let mask = mask.unwrap_or_else(|| vec![true; n]);
+        self.for_each(py, |i, task, needs_reset| {
+            if mask[i] {
+                *needs_reset = false;
+                task.reset(seeds[i])?;
+            }
+            Ok(())
+        })?;
+        Ok(self.observations().into_pyarray(py))
+    }
+
+    /// Steps every environment with its row of `actions` (shape
+    /// num_envs x action_dim). Returns a dict of arrays, one entry per
+    /// environment: obs, reward, terminated, truncated, the reward terms,
+    /// lift/reference/command, cycle metrics with their mask, termination
+    /// codes and messages, and the autoreset mask / final observations.
+    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.tasks.len();
+        let actions = actions.as_array();
+        let shape = actions.shape();
+        if shape != [n, self.action_dim()] {
+            return Err(InvalidInputError::new_err(format!(
+                "action has shape {shape:?}, expected [{n}, {}] (num_envs x action_dim)",
+                self.action_dim()
+            )));
+        }
+        let rows: Vec<Vec<f64>> = actions.rows().into_iter().map(|r| r.to_vec()).collect();
+        for (i, (task, a)) in self.tasks.iter().zip(&rows).enumerate() {
+            task.check_action(a).map_err(|e| InvalidInputError::new_err(format!("environment {i}: {e}")))?;
+        }
+        let autoreset = self.autoreset;
+        let d = self.obs_dim();
+        let results = self.for_each(py, |i, task, needs_reset| {
+            if *needs_reset {
+                *needs_reset = false;
+                task.reset(None)?;
+                return Ok((Row::Reset, None));
+            }
+            let outcome = task.step(&rows[i])?;
+            let done = outcome.terminated.is_some() || outcome.truncated;
+            let mut final_obs = None;
+            if done && autoreset == Autoreset::NextStep {
+                *needs_reset = true;
+            } else if done && autoreset == Autoreset::SameStep {
+                final_obs = Some(task.observation().to_vec());
+                task.reset(None)?;
+            }
+            Ok((Row::Stepped(outcome), final_obs))
+        })?;
+
+        let f64s = || Array1::<f64>::zeros(n);
+        let bools = || Array1::<bool>::from_elem(n, false);
+        let (mut reward, mut tracking, mut effort, mut seating) = (f64s(), f64s(), f64s(), f64s());
+        let (mut lift, mut reference, mut command) = (f64s(), f64s(), f64s());
+        let (mut terminated, mut truncated, mut was_reset, mut cycle_mask, mut final_mask) =
+            (bools(), bools(), bools(), bools(), bools());
+        let mut codes = Array1::<i8>::zeros(n);
+        let mut cycle = Array2::<f64>::from_elem((n, CycleMetrics::NAMES.len()), f64::NAN);
+        let mut final_obs = Array2::<f32>::zeros((n, d));
+        let mut messages: Vec<Option<String>> = vec![None; n];
+        for (i, (row, last)) in results.into_iter().enumerate() {
+            if let Some(last) = last {
+                final_mask[i] = true;
+                final_obs.row_mut(i).iter_mut().zip(last).for_each(|(o, v)| *o = v);
+            }
+            let o = match row {
+                Row::Reset => {
+                    was_reset[i] = true;
+                    continue;
+                }
+                Row::Stepped(o) => o,
+            };
+            (reward[i], tracking[i], effort[i], seating[i]) = (o.reward, o.tracking, o.effort, o.seating);
+            (lift[i], reference[i], command[i]) = (o.lift, o.reference, o.command);
+            truncated[i] = o.truncated;
+            terminated[i] = o.terminated.is_some();
+            codes[i] = match o.terminated {
+                None => TERMINATION_NONE,
+                Some(Termination::LiftError) => TERMINATION_LIFT_ERROR,
+                Some(Termination::NumericalFailure(message)) => {
+                    messages[i] = Some(message);
+                    TERMINATION_NUMERICAL_FAILURE
+                }
+            };
+            if let Some(c) = o.completed_cycle {
+                cycle_mask[i] = true;
+                cycle.row_mut(i).iter_mut().zip(c.to_array()).for_each(|(o, v)| *o = v);
+            }
+        }
+        let out = PyDict::new(py);
+        out.set_item("obs", self.observations().into_pyarray(py))?;
+        for (key, values) in [
+            ("reward", reward),
+            ("tracking", tracking),
+            ("effort", effort),
+            ("seating", seating),
+            ("lift", lift),
+            ("reference", reference),
+            ("command", command),
+        ] {
+            out.set_item(key, values.into_pyarray(py))?;
+        }
+        for (key, values) in [
+            ("terminated", terminated),
+            ("truncated", truncated),
+            ("was_reset", was_reset),
+            ("cycle_mask", cycle_mask),
+            ("final_mask", final_mask),
+        ] {
+            out.set_item(key, values.into_pyarray(py))?;
+        }
+        out.set_item("termination", codes.into_pyarray(py))?;
+        out.set_item("cycle", cycle.into_pyarray(py))?;
+        out.set_item("final_obs", final_obs.into_pyarray(py))?;
+        out.set_item("failure", messages)?;
+        Ok(out)
+    }
+}
+
+fn params_map(p: &Params) -> BTreeMap<&'static str, f64> {
+    FIELDS.iter().map(|f| f.name).zip(p.values()).collect()
+}
+
+fn params_from(values: Option<BTreeMap<String, f64>>) -> Result<Params, Error> {
+    let mut params = Params::default();
+    for (name, value) in values.unwrap_or_default() {
+        params.set(&name, value)?;
+    }
+    params.validate()?;
+    Ok(params)
+}
+
+/// The default parameters by name \[SI units of `parameter_info`\].
+#[pyfunction]
+fn default_params() -> BTreeMap<&'static str, f64> {
+    params_map(&Params::default())
+}
+
+/// Every parameter: symbol, unit, default, allowed range and source.
+#[pyfunction]
+fn parameter_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let out = PyDict::new(py);
+    for f in FIELDS {
+        let entry = PyDict::new(py);
+        entry.set_item("symbol", f.symbol)?;
+        entry.set_item("unit", f.unit)?;
+        entry.set_item("default", f.default)?;
+        entry.set_item("allowed", f.rule.allowed())?;
+        entry.set_item("source", f.source)?;
+        out.set_item(f.name, entry)?;
+    }
+    Ok(out)
+}
+
+/// Loads and validates a parameter file (TOML, or JSON for `.json`).
+#[pyfunction]
+fn load_params(path: std::path::PathBuf) -> PyResult<BTreeMap<&'static str, f64>> {
+    Params::load(&path).map(|p| params_map(&p)).map_err(to_py)
+}
+
+/// Validates a parameter mapping (unknown names and invalid values raise).
+#[pyfunction]
+fn validate_params(params: BTreeMap<String, f64>) -> PyResult<BTreeMap<&'static str, f64>> {
+    params_from(Some(params)).map(|p| params_map(&p)).map_err(to_py)
+}
+
+/// The plant's right-hand side d(state)/dt at valve opening `valve_opening`
+/// (eqs. 1-11, 14-17, 22). State order: lift \[m\], velocity \[m/s\], P_B, P_C,
+/// P_D \[Pa\], LuGre bristle deflection \[m\].
+#[pyfunction]
+#[pyo3(signature = (state, valve_opening, params=None))]
+fn plant_rhs<'py>(
+    py: Python<'py>,
+    state: [f64; 6],
+    valve_opening: f64,
+    params: Option<BTreeMap<String, f64>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    if let Some(bad) = state.iter().chain([&valve_opening]).find(|v| !v.is_finite()) {
+        return Err(InvalidInputError::new_err(format!("plant_rhs inputs must be finite, got {bad}")));
+    }
+    let model = params_from(params).and_then(Model::new).map_err(to_py)?;
+    let rate = fvvha_plant::plant_rhs(&PlantState::from_array(&state), valve_opening, &model);
+    Ok(PyArray1::from_slice(py, &rate.to_array()))
+}
+
+/// Runs `cycles` engine cycles of the task's baseline controller with no
+/// agent (episode `seed`) and returns the trajectory, one sample every
+/// `record_every` ticks, and the per-cycle metrics.
+#[pyfunction]
+#[pyo3(signature = (config, cycles, seed=0, record_every=1))]
+fn simulate<'py>(
+    py: Python<'py>,
+    config: &str,
+    cycles: u64,
+    seed: u64,
+    record_every: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    if cycles == 0 || record_every == 0 {
+        return Err(InvalidInputError::new_err("cycles and record_every must be >= 1"));
+    }
+    let config = TaskConfig::from_json(config).map_err(to_py)?;
+    let (trajectory, metrics) = detached(py, move || {
+        let mut task = Task::new(config)?;
+        task.reset(Some(seed))?;
+        let sim = task.sim_mut();
+        let schedule = sim.schedule();
+        let ticks = (schedule.cycle_start(cycles) / sim.params().control_period()).round() as usize + 1;
+        let mut trajectory = Trajectory::with_capacity(ticks / record_every as usize + 1, record_every);
+        let metrics = sim.run_cycles(cycles, Some(&mut trajectory))?;
+        Ok((trajectory, metrics))
+    })?;
+    let out = PyDict::new(py);
+    let t = trajectory;
+    for (key, values) in [
+        ("time", t.time),
+        ("lift", t.lift),
+        ("velocity", t.velocity),
+        ("p_b", t.p_b),
+        ("p_c", t.p_c),
+        ("p_d", t.p_d),
+        ("spool", t.spool),
+        ("reference", t.reference),
+        ("command", t.command),
+        ("baseline_command", t.baseline_command),
+    ] {
+        out.set_item(key, values.into_pyarray(py))?;
+    }
+    let rows: Vec<BTreeMap<&'static str, f64>> =
+        metrics.iter().map(|m| CycleMetrics::NAMES.iter().copied().zip(m.to_array()).collect()).collect();
+    out.set_item("cycles", rows)?;
+    Ok(out)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<TaskBatch>()?;
+    m.add_function(wrap_pyfunction!(default_params, m)?)?;
+    m.add_function(wrap_pyfunction!(parameter_info, m)?)?;
+    m.add_function(wrap_pyfunction!(load_params, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_params, m)?)?;
+    m.add_function(wrap_pyfunction!(plant_rhs, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add("InvalidParameterError", py.get_type::<InvalidParameterError>())?;
+    m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;
+    m.add("ParameterFileError", py.get_type::<ParameterFileError>())?;
+    m.add("NumericalFailureError", py.get_type::<NumericalFailureError>())?;
+    m.add("OBS_BOUND", OBS_BOUND)?;
+    m.add("CYCLE_METRIC_NAMES", CycleMetrics::NAMES.to_vec())?;
+    m.add("TERMINATION_LIFT_ERROR", TERMINATION_LIFT_ERROR)?;
+    m.add("TERMINATION_NUMERICAL_FAILURE", TERMINATION_NUMERICAL_FAILURE)?;
+    Ok(())
+}

@@ -1,0 +1,211 @@
+"""Keyword arguments of the environments -> the task configuration of the Rust core.
+
+Types and names are checked here, so a wrong argument raises a ``TypeError`` or
+``ValueError`` naming it; ranges and physics are checked by the Rust core,
+whose errors name the field too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any, Union
+
+from . import _core
+
+ACTION_MODES = ("residual", "gains", "residual+gains")
+BASELINES = ("bif", "nobif", "pid", "none")
+SCENARIOS = ("steady", "random", "transient-lift", "transient-speed")
+INTEGRATORS = ("rk4", "etdrk4", "heun", "euler")
+SENSOR_CHANNELS = ("lift", "p_b", "p_c", "p_d", "spool")
+REWARD_TERMS = ("tracking", "effort", "seating")
+#: The paper's ranges of the random scenario (section 2).
+RANDOM_RPM = (120.0, 1200.0)
+RANDOM_LIFT_MM = (5.0, 12.0)
+RANDOM_DURATION_DEG = (220.0, 300.0)
+#: Paper's cycle shape: opening at 90 deg CA, 240 deg CA open, 80 deg CA ramps.
+PAPER_CYCLE = {"open_angle_deg": 90.0, "duration_deg": 240.0, "ramp_deg": 80.0}
+
+#: Domain randomization of the true plant around the nominal one that the
+#: registered "Randomized" ids use: factor ranges on parameters a real rig does
+#: not know to better than this (assumed: mass of the moving parts incl. oil
+#: +-20 %, bulk modulus with entrained air -30/+30 %, valve flow gain +-15 %,
+#: seal friction +-30 %, spring rate +-10 %, chamber C volume +-20 %, supply
+#: pressure +-10 %). The valve's spool bandwidth is not randomized downwards:
+#: below its default the paper's gains limit-cycle (see the README).
+DEFAULT_RANDOMIZATION: dict[str, tuple[float, float]] = {
+    "m": (0.8, 1.2),
+    "beta_e": (0.7, 1.3),
+    "c_dc": (0.85, 1.15),
+    "mu_d_pos": (0.7, 1.3),
+    "mu_d_neg": (0.7, 1.3),
+    "spring_beta2": (0.9, 1.1),
+    "v_c": (0.8, 1.2),
+    "p_h": (0.9, 1.1),
+}
+
+ParamsArg = Union[None, str, "os.PathLike[str]", Mapping[str, float]]
+
+
+def _choice(name: str, value: Any, allowed: Sequence[str]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
+def _number(name: str, value: Any, *, positive: bool = False, minimum: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value) or (positive and value <= 0) or (minimum is not None and value < minimum):
+        bound = "> 0" if positive else f">= {minimum}" if minimum is not None else "finite"
+        raise ValueError(f"{name} must be finite and {bound}, got {value}")
+    return value
+
+
+def _integer(name: str, value: Any, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _range(name: str, value: Any) -> list[float]:
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+        raise TypeError(f"{name} must be a (low, high) pair, got {value!r}")
+    low, high = (_number(f"{name}[{i}]", v) for i, v in enumerate(value))
+    return [low, high]
+
+
+def resolve_params(params: ParamsArg) -> dict[str, float]:
+    """A parameter file path or mapping -> a validated mapping of all parameters."""
+    if params is None:
+        return dict(_core.default_params())
+    if isinstance(params, (str, os.PathLike)):
+        path = os.fspath(params)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"params: no parameter file {path!r}")
+        return dict(_core.load_params(path))
+    if not isinstance(params, Mapping):
+        raise TypeError(f"params must be a file path or a mapping of name -> value, got {type(params).__name__}")
+    values = {str(k): _number(f"params[{k!r}]", v) for k, v in params.items()}
+    return dict(_core.validate_params(values))
+
+
+def _cycle(i: int, spec: Any) -> dict[str, float]:
+    if not isinstance(spec, Mapping):
+        raise TypeError(f"scenario[{i}] must be a mapping with rpm and lift_mm, got {type(spec).__name__}")
+    known = {"rpm", "lift_mm", *PAPER_CYCLE}
+    unknown = set(spec) - known
+    if unknown or not {"rpm", "lift_mm"} <= set(spec):
+        raise ValueError(f"scenario[{i}] needs rpm and lift_mm and may have {sorted(PAPER_CYCLE)}; got {sorted(spec)}")
+    full = {**PAPER_CYCLE, **spec}
+    return {
+        "rpm": _number(f"scenario[{i}].rpm", full["rpm"]),
+        "max_lift": _number(f"scenario[{i}].lift_mm", full["lift_mm"]) * 1e-3,
+        "open_angle": _number(f"scenario[{i}].open_angle_deg", full["open_angle_deg"]),
+        "duration": _number(f"scenario[{i}].duration_deg", full["duration_deg"]),
+        "ramp": _number(f"scenario[{i}].ramp_deg", full["ramp_deg"]),
+    }
+
+
+def _scenario(scenario: Any, engine_speed: Any, lift: Any) -> dict[str, Any]:
+    if isinstance(scenario, str):
+        kind = _choice("scenario", scenario, SCENARIOS)
+        if kind == "steady":
+            return {"kind": "steady", "rpm": _number("engine_speed", engine_speed), "lift_mm": _number("lift", lift)}
+        if kind == "random":
+            return {
+                "kind": "random",
+                "rpm": list(RANDOM_RPM),
+                "lift_mm": list(RANDOM_LIFT_MM),
+                "duration_deg": list(RANDOM_DURATION_DEG),
+            }
+        return {"kind": kind}
+    if isinstance(scenario, Sequence) and len(scenario) > 0:
+        return {"kind": "schedule", "cycles": [_cycle(i, c) for i, c in enumerate(scenario)]}
+    raise ValueError(f"scenario must be one of {', '.join(map(repr, SCENARIOS))} or a non-empty list of cycles, got {scenario!r}")
+
+
+def _sensors(sensor_noise: Mapping[str, Any] | None) -> dict[str, dict[str, float]]:
+    if sensor_noise is None:
+        return {}
+    if not isinstance(sensor_noise, Mapping):
+        raise TypeError("sensor_noise must be a mapping of channel -> noise std or {noise_std, quantum}")
+    out = {}
+    for channel, spec in sensor_noise.items():
+        _choice("sensor_noise channel", channel, SENSOR_CHANNELS)
+        if isinstance(spec, Mapping):
+            unknown = set(spec) - {"noise_std", "quantum"}
+            if unknown:
+                raise ValueError(f"sensor_noise[{channel!r}]: unknown keys {sorted(unknown)}")
+            out[channel] = {k: _number(f"sensor_noise[{channel!r}].{k}", v, minimum=0.0) for k, v in spec.items()}
+        else:
+            out[channel] = {"noise_std": _number(f"sensor_noise[{channel!r}]", spec, minimum=0.0)}
+    return out
+
+
+def build_config(
+    *,
+    action_mode: str = "residual",
+    baseline: str = "bif",
+    decimation: int = 10,
+    residual_scale: float = 1.0,
+    gain_range: float = 2.0,
+    scenario: str | Sequence[Mapping[str, float]] = "steady",
+    engine_speed: float = 1200.0,
+    lift: float = 12.0,
+    cycles: int | None = None,
+    randomize: Mapping[str, Sequence[float]] | None = None,
+    sensor_noise: Mapping[str, Any] | None = None,
+    reward_weights: Mapping[str, float] | None = None,
+    params: ParamsArg = None,
+    max_lift_error: float = 10.0,
+    integrator: str = "rk4",
+    substeps: int = 8,
+    max_episode_steps: int | None = None,
+) -> dict[str, Any]:
+    """The task configuration (a JSON-able dict) of the environment arguments."""
+    weights = dict(reward_weights or {})
+    unknown = set(weights) - set(REWARD_TERMS)
+    if unknown:
+        raise ValueError(f"reward_weights: unknown terms {sorted(unknown)}; known: {list(REWARD_TERMS)}")
+    if randomize is not None and not isinstance(randomize, Mapping):
+        raise TypeError("randomize must be a mapping of parameter name -> (low, high) factor range")
+    return {
+        "action_mode": _choice("action_mode", action_mode, ACTION_MODES),
+        "baseline": _choice("baseline", baseline, BASELINES),
+        "decimation": _integer("decimation", decimation),
+        "residual_scale": _number("residual_scale", residual_scale, minimum=0.0),
+        "gain_range": _number("gain_range", gain_range, minimum=1.0),
+        "scenario": _scenario(scenario, engine_speed, lift),
+        "cycles": None if cycles is None else _integer("cycles", cycles),
+        "max_episode_steps": None if max_episode_steps is None else _integer("max_episode_steps", max_episode_steps),
+        "randomize": {str(k): _range(f"randomize[{k!r}]", v) for k, v in (randomize or {}).items()},
+        "sensors": _sensors(sensor_noise),
+        "reward": {k: _number(f"reward_weights[{k!r}]", v, minimum=0.0) for k, v in weights.items()},
+        "params": resolve_params(params),
+        "max_lift_error_mm": _number("max_lift_error", max_lift_error, positive=True),
+        "method": _choice("integrator", integrator, INTEGRATORS),
+        "substeps": _integer("substeps", substeps),
+    }
+
+
+def to_json(config: Mapping[str, Any]) -> str:
+    return json.dumps(config)
+
+
+def episode_steps(**kwargs: Any) -> int:
+    """Agent steps of the longest episode these arguments give (for ``max_episode_steps``)."""
+    config = build_config(**kwargs)
+    batch = _core.TaskBatch([to_json(config)], "disabled", 1)
+    control_period = 1.0 / config["params"]["sample_rate"]
+    cycles = batch.cycles[0]
+    if config["scenario"]["kind"] == "random":
+        periods = [120.0 / config["scenario"]["rpm"][0]] * cycles
+    else:
+        listed = [120.0 / spec[0] for spec in batch.schedules()[0]]
+        periods = (listed + [listed[-1]] * cycles)[:cycles]
+    ticks = round(sum(periods) / control_period)
+    return -(-ticks // config["decimation"])

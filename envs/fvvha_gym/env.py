@@ -1,0 +1,274 @@
+"""The single environment ``fvvha_gym/ValveLift-v0``."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _config, _core
+
+#: Keys of ``info["cycle"]`` (SI units, delays in deg CA, NaN where not measurable).
+CYCLE_METRIC_NAMES: tuple[str, ...] = tuple(_core.CYCLE_METRIC_NAMES)
+TERMINATION_REASONS = {
+    _core.TERMINATION_LIFT_ERROR: "lift_error",
+    _core.TERMINATION_NUMERICAL_FAILURE: "numerical_failure",
+}
+STEP_INFO_KEYS = ("tracking", "effort", "seating", "lift", "reference", "command")
+
+
+def as_actions(action: Any, num_envs: int, action_dim: int, *, batched: bool) -> np.ndarray:
+    """An action (or batch of actions) -> a float64 array (num_envs, action_dim).
+
+    Lists and float64 arrays are accepted; non-numeric, wrongly shaped and
+    non-finite actions raise, naming the problem.
+    """
+    try:
+        array = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"action must be numeric, got {type(action).__name__}: {error}") from None
+    expected = (num_envs, action_dim) if batched else (action_dim,)
+    if array.shape != expected:
+        raise ValueError(f"action has shape {array.shape}, expected {expected}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action must be finite, got {array.tolist()}")
+    return array.reshape(num_envs, action_dim)
+
+
+def make_spaces(batch: Any) -> tuple[spaces.Box, spaces.Box]:
+    bound = float(_core.OBS_BOUND)
+    observation = spaces.Box(-bound, bound, shape=(batch.obs_dim,), dtype=np.float32)
+    action = spaces.Box(-1.0, 1.0, shape=(batch.action_dim,), dtype=np.float32)
+    return observation, action
+
+
+def check_options(options: Mapping[str, Any] | None) -> None:
+    if options:
+        raise ValueError(f"reset: unknown options {sorted(options)}; this environment takes none")
+
+
+class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
+    """
+    ## Description
+
+    Lift tracking of the camless engine valve of the fully variable valve
+    hydraulic actuator (FVVHA): oil from a proportional valve opens the valve
+    against its spring, following a lift profile per engine cycle (paper
+    Fig. 2). An analytic baseline controller (by default the paper's
+    backstepping controller with phase-delay compensation and integral flow
+    error, "BIF") runs every 20 us control tick inside the Rust core; the
+    agent acts on top of it every ``decimation`` ticks, by a valve-command
+    residual, by factors on the backstepping gains, or both.
+
+    ## Action Space
+
+    ``Box(-1, 1, (n,), float32)``; entries outside [-1, 1] are clipped.
+
+    | Mode | n | Entries |
+    |---|---|---|
+    | ``"residual"`` | 1 | valve-command residual, times ``residual_scale`` [valve units, range +-10], added to the baseline's command and clipped to the valve range |
+    | ``"gains"`` | 4 | log-scaled factors ``gain_range ** a`` on k_1, k_2 (k_2s1, k_2s2), k_vs (k_vs1, k_vs2) and k_vc of the baseline's Table 3 / Table 4 gains; 0 = the paper's gains |
+    | ``"residual+gains"`` | 5 | the residual, then the four gain factors |
+
+    ## Observation Space
+
+    ``Box(-10, 10, (16,) or (20,), float32)``: every entry is divided by its
+    scale and clipped to +-10. Measured values are sensor readings (with the
+    configured noise) at the start of the last control tick.
+
+    | Index | Observation | Unit / scale |
+    |---|---|---|
+    | 0 | lift error: measured lift - reference | mm |
+    | 1 | measured lift | / 10 mm |
+    | 2 | reference lift x_1d now | / 10 mm |
+    | 3-5 | reference lift 0.2, 0.5 and 1 ms ahead | / 10 mm |
+    | 6 | reference velocity | / 2 m/s |
+    | 7-9 | measured pressures P_B, P_C, P_D | / 10 MPa |
+    | 10 | measured spool position | / 10 valve units |
+    | 11 | the baseline controller's own command | / 10 valve units |
+    | 12-13 | crank phase in the engine cycle: sin, cos (720 deg CA = one turn) | - |
+    | 14 | engine speed | / 1200 r/min |
+    | 15 | target (maximum) lift of the cycle | / 10 mm |
+    | 16-19 | gain modes only: the held gain actions (log factors / log gain_range) | - |
+
+    ## Rewards
+
+    ``reward = tracking + effort + seating``, each term in ``info``:
+    ``tracking = -w_tracking * mean over the step's ticks of (lift - x_1d)^2``
+    in mm^2 against the *true* lift and reference; ``effort = -w_effort *
+    a_residual^2``; ``seating = -w_seating * v^2`` for each landing on the
+    seat at speed v [m/s]. Default weights 1, 0.01, 1.
+
+    ## Starting State
+
+    Valve closed and at rest, chambers at the low pressure, controller reset.
+    ``reset(seed=...)`` seeds the scenario draw, the domain randomization of
+    the true plant and the sensor noise; the controller keeps the nominal
+    parameters.
+
+    ## Episode End
+
+    Truncation after ``cycles`` engine cycles (and by the registered
+    ``max_episode_steps``). Termination when |lift - x_1d| exceeds
+    ``max_lift_error`` or the simulation reports a numerical failure;
+    ``info["termination_reason"]`` says which (``"lift_error"`` or
+    ``"numerical_failure"``, with ``info["failure"]``) and the observation
+    stays finite.
+
+    ## Info
+
+    Every step: ``tracking``, ``effort``, ``seating`` (reward terms),
+    ``lift`` and ``reference`` [m], ``command`` [valve units]. When an engine
+    cycle completes: ``info["cycle"]`` with the plant crate's per-cycle
+    metrics (``max_abs_error``, ``rms_error`` [m], ``seating_velocity``
+    [m/s], ``delay_deg`` [deg CA], ...).
+
+    ## Arguments
+
+    | Argument | Type | Default | Meaning |
+    |---|---|---|---|
+    | ``action_mode`` | str | ``"residual"`` | ``"residual"``, ``"gains"`` or ``"residual+gains"`` |
+    | ``baseline`` | str | ``"bif"`` | ``"bif"``, ``"nobif"``, ``"pid"`` or ``"none"`` (pure RL) |
+    | ``decimation`` | int | 10 | control ticks (20 us) per agent step; the action is held |
+    | ``residual_scale`` | float | 1.0 | valve units of a residual action of 1 |
+    | ``gain_range`` | float | 2.0 | gain factors span [1/gain_range, gain_range] |
+    | ``scenario`` | str or list | ``"steady"`` | ``"steady"``, ``"random"`` (120-1200 r/min, 5-12 mm, 220-300 deg CA per episode), ``"transient-lift"`` (paper case 3), ``"transient-speed"`` (case 4), or a list of cycles ``{"rpm", "lift_mm", "duration_deg"?, "open_angle_deg"?, "ramp_deg"?}`` |
+    | ``engine_speed`` | float | 1200.0 | r/min of the steady scenario |
+    | ``lift`` | float | 12.0 | mm, maximum lift of the steady scenario |
+    | ``cycles`` | int or None | None | engine cycles per episode (None: 2, or the whole transient/listed schedule) |
+    | ``randomize`` | mapping | None | true-plant factor ranges per parameter, e.g. ``{"m": (0.8, 1.2)}``; see ``DEFAULT_RANDOMIZATION`` |
+    | ``sensor_noise`` | mapping | None | per channel (lift, p_b, p_c, p_d, spool) a noise std in SI units or ``{"noise_std", "quantum"}`` |
+    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2] |
+    | ``params`` | path or mapping | None | nominal parameters (TOML/JSON file or name -> value), validated |
+    | ``max_lift_error`` | float | 10.0 | mm, termination bound |
+    | ``integrator`` | str | ``"rk4"`` | ``"rk4"``, ``"etdrk4"`` (stiffer randomized plants), ``"heun"``, ``"euler"`` |
+    | ``substeps`` | int | 8 | integrator substeps per control tick |
+    | ``render_mode`` | str or None | None | ``"rgb_array"`` or ``"human"`` |
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._kwargs = dict(kwargs)
+        self._config = _config.build_config(**kwargs)
+        self._batch = _core.TaskBatch([_config.to_json(self._config)], "disabled", 1)
+        self.observation_space, self.action_space = make_spaces(self._batch)
+        self.observation_names: tuple[str, ...] = tuple(self._batch.observation_names)
+        # Replay log for pickling: the last explicit seed, resets since, actions since the last reset.
+        self._seeded = False
+        self._seed_log: tuple[int | None, int, list[np.ndarray]] = (None, 0, [])
+        self._history: dict[str, list[float]] = {key: [] for key in ("time", "reference", "lift", "command")}
+        self._steps = 0
+        self._figure: Any = None
+
+    @property
+    def control_period(self) -> float:
+        """Seconds per control tick."""
+        return 1.0 / self._config["params"]["sample_rate"]
+
+    @property
+    def true_params(self) -> dict[str, float]:
+        """The true plant parameters of the current episode."""
+        return dict(self._batch.true_params()[0])
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        check_options(options)
+        super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(2**63))
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+            self._seeded = True
+            self._seed_log = (int(seed), 0, [])
+        else:
+            first, resets, _ = self._seed_log
+            self._seed_log = (first, resets + 1, [])
+        obs = self._batch.reset([None if seed is None else int(seed)])[0]
+        self._steps = 0
+        for values in self._history.values():
+            values.clear()
+        return obs, {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        actions = as_actions(action, 1, self._batch.action_dim, batched=False)
+        out = self._batch.step(actions)
+        self._seed_log[2].append(actions[0])
+        self._steps += 1
+        info: dict[str, Any] = {key: float(out[key][0]) for key in STEP_INFO_KEYS}
+        if out["cycle_mask"][0]:
+            info["cycle"] = dict(zip(CYCLE_METRIC_NAMES, map(float, out["cycle"][0])))
+        terminated = bool(out["terminated"][0])
+        if terminated:
+            info["termination_reason"] = TERMINATION_REASONS[int(out["termination"][0])]
+            if out["failure"][0] is not None:
+                info["failure"] = out["failure"][0]
+        if self.render_mode is not None:
+            self._record(info)
+        return out["obs"][0], float(out["reward"][0]), terminated, bool(out["truncated"][0]), info
+
+    def _record(self, info: Mapping[str, Any]) -> None:
+        if "cycle" in info:
+            for values in self._history.values():
+                values.clear()
+        t = self._steps * self._config["decimation"] * self.control_period
+        for key, value in (("time", t), ("reference", info["reference"]), ("lift", info["lift"]), ("command", info["command"])):
+            self._history[key].append(value)
+        if self.render_mode == "human":
+            self.render()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from .render import draw_cycle
+
+        self._figure, image = draw_cycle(self._figure, self._history, human=self.render_mode == "human")
+        return image if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._figure is not None:
+            from .render import close_figure
+
+            close_figure(self._figure)
+            self._figure = None
+
+    # Pickling rebuilds the environment from its arguments and replays the
+    # episode so far (the simulation is deterministic), so copies continue
+    # exactly where the original was.
+    def __getstate__(self) -> dict[str, Any]:
+        seed, resets, actions = self._seed_log
+        return {
+            "kwargs": self._kwargs,
+            "render_mode": self.render_mode,
+            "seeded": self._seeded,
+            "seed_log": (seed, resets, [a.copy() for a in actions]),
+            "np_random": self._np_random,
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(render_mode=state["render_mode"], **state["kwargs"])  # type: ignore[misc]
+        seed, resets, actions = state["seed_log"]
+        if state["seeded"]:
+            self._batch.reset([seed])
+            for _ in range(resets):
+                self._batch.reset([None])
+            for action in actions:
+                self._batch.step(action.reshape(1, -1))
+            self._seeded = True
+            self._seed_log = (seed, resets, list(actions))
+            self._steps = len(actions)
+        self._np_random = state["np_random"]
+

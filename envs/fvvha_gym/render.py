@@ -1,0 +1,52 @@
+"""Rendering of the current engine cycle like the paper's Figure 4: reference
+and lift, tracking error and valve command over time. matplotlib is imported
+here only, when an environment renders."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+
+def draw_cycle(figure: Any, history: Mapping[str, Sequence[float]], *, human: bool) -> tuple[Any, np.ndarray]:
+    """Draws `history` (time [s], reference and lift [m], command) into `figure`
+    (created on first use) and returns it with its RGB image."""
+    try:
+        import matplotlib
+
+        if not human:
+            matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+    except ImportError as error:
+        raise ImportError("rendering needs matplotlib: pip install 'fvvha-gym[render]'") from error
+    if figure is None:
+        figure, _ = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
+    top, middle, bottom = figure.axes
+    for axis in figure.axes:
+        axis.clear()
+    t_ms = np.asarray(history["time"]) * 1e3
+    reference = np.asarray(history["reference"]) * 1e3
+    lift = np.asarray(history["lift"]) * 1e3
+    top.plot(t_ms, reference, "k--", label="reference")
+    top.plot(t_ms, lift, "b", label="lift")
+    top.set_ylabel("lift [mm]")
+    top.legend(loc="upper right")
+    middle.plot(t_ms, lift - reference, "r")
+    middle.set_ylabel("error [mm]")
+    bottom.plot(t_ms, np.asarray(history["command"]), "g")
+    bottom.set_ylabel("valve command")
+    bottom.set_xlabel("time [ms]")
+    figure.tight_layout()
+    figure.canvas.draw()
+    image = np.asarray(figure.canvas.buffer_rgba())[..., :3].copy()
+    if human:
+        plt.pause(0.001)
+    return figure, image
+
+
+def close_figure(figure: Any) -> None:
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)

@@ -1,0 +1,138 @@
+"""The batched vector environment: ``num_envs`` plants and controllers in one
+Rust object, stepped in one call with the GIL released, in parallel."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _config, _core
+from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, TERMINATION_REASONS, as_actions, check_options, make_spaces
+
+
+def validate_vector_params(params: Sequence[Any] | None, num_envs: int) -> list[Any]:
+    """Per-environment ``params`` for the batched environments: one entry per copy."""
+    if params is None:
+        return [None] * num_envs
+    if isinstance(params, (str, Mapping)) or len(params) != num_envs:
+        raise ValueError(f"params_per_env must be a list of num_envs ({num_envs}) parameter files or mappings")
+    return list(params)
+
+
+def make_batch(
+    num_envs: int,
+    autoreset: str,
+    num_threads: int | None,
+    max_episode_steps: int | None,
+    params_per_env: Sequence[Any] | None,
+    kwargs: dict[str, Any],
+) -> Any:
+    """The Rust batch of `num_envs` tasks with the environment arguments `kwargs`."""
+    num_envs = _config._integer("num_envs", num_envs)
+    if num_threads is not None:
+        num_threads = _config._integer("num_threads", num_threads)
+    if params_per_env is not None and "params" in kwargs:
+        raise ValueError("pass either params or params_per_env, not both")
+    configs = [
+        _config.to_json(_config.build_config(**kwargs, **({} if p is None else {"params": p}), max_episode_steps=max_episode_steps))
+        for p in validate_vector_params(params_per_env, num_envs)
+    ]
+    return _core.TaskBatch(configs, autoreset, num_threads)
+
+
+def entropy_seeds(num_envs: int) -> list[int]:
+    return [int(s) for s in np.random.SeedSequence().generate_state(num_envs, dtype=np.uint64) >> np.uint64(1)]
+
+
+def seed_list(seed: int | Sequence[int] | None, num_envs: int) -> list[int | None]:
+    """Gymnasium's convention: an int seeds environment i with seed + i."""
+    if seed is None:
+        return [None] * num_envs
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed: need {num_envs} seeds, got {len(seeds)}")
+    return [None if s is None else int(s) for s in seeds]
+
+
+class ValveLiftVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`fvvha_gym.env.ValveLiftEnv` in one Rust batch.
+
+    Arguments: ``num_envs``; ``max_episode_steps`` (truncation like
+    ``TimeLimit``; ``gymnasium.make_vec`` passes the registered one);
+    ``num_threads`` (None: every core); ``params_per_env`` (a list with one
+    parameter file or mapping per copy: each copy its own nominal plant);
+    and every keyword argument of the single environment. Each copy draws
+    its own randomized true plant from its own seed.
+
+    Autoreset: Gymnasium's NEXT_STEP. The step after an episode ended
+    returns the reset observation, reward 0 and no termination. ``info`` is
+    a dict of arrays, each key with a ``_key`` mask; ``info["cycle"]`` is a
+    dict of arrays of the per-cycle metrics with mask ``_cycle``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        num_threads: int | None = None,
+        params_per_env: Sequence[Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if "render_mode" in kwargs and kwargs.pop("render_mode") is not None:
+            raise ValueError("the vector environment does not render; use the single environment")
+        self._batch = make_batch(num_envs, "next_step", num_threads, max_episode_steps, params_per_env, kwargs)
+        self.num_envs = self._batch.num_envs
+        self.single_observation_space, self.single_action_space = make_spaces(self._batch)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = None
+        self._seeded = False
+
+    @property
+    def num_threads(self) -> int:
+        return int(self._batch.num_threads)
+
+    def true_params(self) -> list[dict[str, float]]:
+        """The true plant parameters of each copy's current episode."""
+        return [dict(p) for p in self._batch.true_params()]
+
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        check_options(options)
+        seeds = seed_list(seed, self.num_envs)
+        if seed is None and not self._seeded:
+            seeds = list(entropy_seeds(self.num_envs))
+        self._seeded = True
+        return self._batch.reset(seeds), {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        out = self._batch.step(as_actions(actions, self.num_envs, self._batch.action_dim, batched=True))
+        stepped = ~out["was_reset"]
+        info: dict[str, Any] = {}
+        for key in STEP_INFO_KEYS:
+            info[key] = out[key]
+            info[f"_{key}"] = stepped
+        if out["cycle_mask"].any():
+            info["cycle"] = {name: out["cycle"][:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
+            info["cycle"].update({f"_{name}": out["cycle_mask"] for name in CYCLE_METRIC_NAMES})
+            info["_cycle"] = out["cycle_mask"]
+        if out["terminated"].any():
+            reasons = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(out["terminated"]):
+                reasons[i] = TERMINATION_REASONS[int(out["termination"][i])]
+            info["termination_reason"] = reasons
+            info["_termination_reason"] = out["terminated"].copy()
+            failed = np.array([f is not None for f in out["failure"]])
+            if failed.any():
+                info["failure"] = np.array(out["failure"], dtype=object)
+                info["_failure"] = failed
+        return out["obs"], out["reward"], out["terminated"], out["truncated"], info
