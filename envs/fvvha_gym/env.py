@@ -27,7 +27,10 @@ def as_actions(action: Any, num_envs: int, action_dim: int, *, batched: bool) ->
     non-finite actions raise, naming the problem.
     """
     try:
-        array = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"dtype {raw.dtype}")
+        array = raw.astype(np.float64)
     except (TypeError, ValueError) as error:
         raise TypeError(f"action must be numeric, got {type(action).__name__}: {error}") from None
     expected = (num_envs, action_dim) if batched else (action_dim,)
@@ -185,12 +188,14 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         check_options(options)
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+            seed = int(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
             self._seeded = True
             self._seed_log = (int(seed), 0, [])
         else:

@@ -70,9 +70,9 @@ class RustVecEnv(VecEnv):
         for i, info in enumerate(infos):
             for key, values in columns.items():
                 info[key] = values[i]
-        for i in np.flatnonzero(out["cycle_mask"]):
+        for i in np.flatnonzero(out["cycle_mask"]).tolist():
             infos[i]["cycle"] = dict(zip(CYCLE_METRIC_NAMES, out["cycle"][i].tolist()))
-        for i in np.flatnonzero(terminated | truncated):
+        for i in np.flatnonzero(terminated | truncated).tolist():
             info = infos[i]
             info["terminal_observation"] = out["final_obs"][i]
             info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])

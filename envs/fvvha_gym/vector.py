@@ -52,11 +52,18 @@ def seed_list(seed: int | Sequence[int] | None, num_envs: int) -> list[int | Non
     """Gymnasium's convention: an int seeds environment i with seed + i."""
     if seed is None:
         return [None] * num_envs
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer, Sequence)):
+        raise ValueError(f"seed must be an integer or a list of integers, got {seed!r}")
+    if isinstance(seed, (int, np.integer)):
+        if seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed}")
         return [int(seed) + i for i in range(num_envs)]
     seeds = list(seed)
     if len(seeds) != num_envs:
         raise ValueError(f"seed: need {num_envs} seeds, got {len(seeds)}")
+    for s in seeds:
+        if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+            raise ValueError(f"seeds must be non-negative integers or None, got {s!r}")
     return [None if s is None else int(s) for s in seeds]
 
 

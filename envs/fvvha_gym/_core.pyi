@@ -1,0 +1,73 @@
+"""The Rust extension module of fvvha_gym (private: use the package's API)."""
+
+import os
+from typing import Any, final
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "CYCLE_METRIC_NAMES",
+    "InvalidInputError",
+    "InvalidParameterError",
+    "NumericalFailureError",
+    "OBS_BOUND",
+    "ParameterFileError",
+    "TERMINATION_LIFT_ERROR",
+    "TERMINATION_NUMERICAL_FAILURE",
+    "TaskBatch",
+    "default_params",
+    "load_params",
+    "parameter_info",
+    "plant_rhs",
+    "simulate",
+    "validate_params",
+]
+
+OBS_BOUND: float
+CYCLE_METRIC_NAMES: list[str]
+TERMINATION_LIFT_ERROR: int
+TERMINATION_NUMERICAL_FAILURE: int
+
+class InvalidParameterError(ValueError):
+    """A plant parameter is unknown, out of range or inconsistent."""
+
+class InvalidInputError(ValueError):
+    """An action, option or configuration value is invalid."""
+
+class ParameterFileError(ValueError):
+    """A parameter file could not be read or parsed."""
+
+class NumericalFailureError(RuntimeError):
+    """The simulation produced a non-finite state."""
+
+@final
+class TaskBatch:
+    def __new__(cls, configs: list[str], autoreset: str, num_threads: int | None = None) -> TaskBatch: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def num_threads(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def action_dim(self) -> int: ...
+    @property
+    def observation_names(self) -> list[str]: ...
+    @property
+    def cycles(self) -> list[int]: ...
+    def true_params(self) -> list[dict[str, float]]: ...
+    def schedules(self) -> list[list[tuple[float, float, float, float, float]]]: ...
+    def reset(self, seeds: list[int | None], mask: list[bool] | None = None) -> npt.NDArray[np.float32]: ...
+    def step(self, actions: npt.NDArray[np.float64]) -> dict[str, Any]: ...
+
+def default_params() -> dict[str, float]: ...
+def parameter_info() -> dict[str, dict[str, Any]]: ...
+def load_params(path: str | os.PathLike[str]) -> dict[str, float]: ...
+def validate_params(params: dict[str, float]) -> dict[str, float]: ...
+def plant_rhs(
+    state: list[float] | tuple[float, float, float, float, float, float],
+    valve_opening: float,
+    params: dict[str, float] | None = None,
+) -> npt.NDArray[np.float64]: ...
+def simulate(config: str, cycles: int, seed: int = 0, record_every: int = 1) -> dict[str, Any]: ...

@@ -1,0 +1,143 @@
+"""Bad input raises a clear ValueError/TypeError naming the problem, never a
+PanicException, and changes nothing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fvvha_gym
+
+
+def no_panic(error: BaseException) -> None:
+    assert type(error).__name__ != "PanicException"
+    assert isinstance(error, (ValueError, TypeError, FileNotFoundError))
+
+
+@pytest.mark.parametrize(
+    "action, error, words",
+    [
+        (np.array([np.nan]), ValueError, "finite"),
+        (np.array([np.inf], dtype=np.float32), ValueError, "finite"),
+        (np.zeros(2), ValueError, "shape"),
+        (np.zeros((1, 1)), ValueError, "shape"),
+        ("abc", TypeError, "numeric"),
+        ([object()], TypeError, "numeric"),
+        (None, TypeError, "numeric"),
+    ],
+)
+def test_bad_actions_raise_and_leave_the_episode_untouched(action: Any, error: type, words: str) -> None:
+    env = gym.make("fvvha_gym/ValveLift-v0")
+    env.reset(seed=0)
+    reference = gym.make("fvvha_gym/ValveLift-v0")
+    reference.reset(seed=0)
+    with pytest.raises(error, match=words) as raised:
+        env.step(action)
+    no_panic(raised.value)
+    a, b = env.step(np.zeros(1, np.float32)), reference.step(np.zeros(1, np.float32))
+    np.testing.assert_array_equal(a[0], b[0])
+
+
+def test_float64_arrays_lists_and_out_of_range_actions_are_accepted() -> None:
+    env = fvvha_gym.ValveLiftEnv()
+    env.reset(seed=0)
+    for action in (np.array([0.25]), [0.25], (0.25,), np.array([0.25], np.float32), [7.0]):
+        obs, reward, *_ = env.step(action)
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, words",
+    [
+        ({"action_mode": "torque"}, ValueError, "action_mode"),
+        ({"baseline": "lqr"}, ValueError, "baseline"),
+        ({"scenario": "highway"}, ValueError, "scenario"),
+        ({"scenario": [{"rpm": 1200}]}, ValueError, "lift_mm"),
+        ({"decimation": 0}, ValueError, "decimation"),
+        ({"decimation": 2.5}, ValueError, "decimation"),
+        ({"engine_speed": float("nan")}, ValueError, "engine_speed"),
+        ({"engine_speed": -5.0}, ValueError, "rpm"),
+        ({"lift": "12"}, TypeError, "lift"),
+        ({"residual_scale": -1.0}, ValueError, "residual_scale"),
+        ({"params": {"m": -0.17}}, fvvha_gym.InvalidParameterError, "`m`"),
+        ({"params": {"mass": 0.17}}, fvvha_gym.InvalidParameterError, "mass"),
+        ({"params": {"p_l": 20e6}}, fvvha_gym.InvalidParameterError, "p_l"),
+        ({"params": {"m": "heavy"}}, TypeError, "params"),
+        ({"params": 3}, TypeError, "params"),
+        ({"params": "no/such/file.toml"}, FileNotFoundError, "no/such/file.toml"),
+        ({"randomize": {"mass": (0.9, 1.1)}}, fvvha_gym.InvalidParameterError, "mass"),
+        ({"randomize": {"m": (1.2, 0.8)}}, ValueError, "randomize"),
+        ({"randomize": {"m": 0.9}}, TypeError, "randomize"),
+        ({"sensor_noise": {"thermometer": 1.0}}, ValueError, "sensor_noise"),
+        ({"sensor_noise": {"lift": -1.0}}, ValueError, "sensor_noise"),
+        ({"reward_weights": {"speed": 1.0}}, ValueError, "reward_weights"),
+        ({"action_mode": "gains", "baseline": "pid"}, fvvha_gym.InvalidInputError, "baseline"),
+        ({"integrator": "rk45"}, ValueError, "integrator"),
+        ({"substeps": 0}, ValueError, "substeps"),
+        ({"colour": "red"}, TypeError, "colour"),
+        ({"render_mode": "ascii"}, ValueError, "render_mode"),
+    ],
+)
+def test_bad_arguments_raise_naming_the_argument(kwargs: dict[str, Any], error: type, words: str) -> None:
+    with pytest.raises(error, match=words) as raised:
+        fvvha_gym.ValveLiftEnv(**kwargs)
+    no_panic(raised.value)
+
+
+def test_parameter_files_load_and_malformed_ones_are_rejected(tmp_path: Path) -> None:
+    good = tmp_path / "heavier.toml"
+    good.write_text("m = 0.2\n")
+    env = fvvha_gym.ValveLiftEnv(params=good)
+    assert env.true_params["m"] == 0.2
+    for text, words in (("m = [1, 2]\n", "heavier"), ("colour = 1\n", "colour"), ("m = 0.0\n", "`m`")):
+        good.write_text(text)
+        with pytest.raises(ValueError, match=words):
+            fvvha_gym.ValveLiftEnv(params=good)
+
+
+def test_unknown_reset_options_and_bad_seeds_raise() -> None:
+    env = fvvha_gym.ValveLiftEnv()
+    with pytest.raises(ValueError, match="options"):
+        env.reset(options={"warm_start": True})
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+    vec = gym.make_vec("fvvha_gym/ValveLift-v0", num_envs=2)
+    with pytest.raises(ValueError, match="seed"):
+        vec.reset(seed=[1])
+    with pytest.raises(ValueError, match="options"):
+        vec.reset(options={"x": 1})
+
+
+def test_vector_actions_are_checked_before_any_copy_steps() -> None:
+    vec = gym.make_vec("fvvha_gym/ValveLift-v0", num_envs=3)
+    vec.reset(seed=0)
+    for actions, error in ((np.zeros((2, 1)), ValueError), (np.array([[0.0], [np.nan], [0.0]]), ValueError), ("x", TypeError)):
+        with pytest.raises(error) as raised:
+            vec.step(actions)
+        no_panic(raised.value)
+    fresh = gym.make_vec("fvvha_gym/ValveLift-v0", num_envs=3)
+    fresh.reset(seed=0)
+    np.testing.assert_array_equal(vec.step(np.zeros((3, 1)))[0], fresh.step(np.zeros((3, 1)))[0])
+    with pytest.raises(ValueError, match="num_envs"):
+        fvvha_gym.ValveLiftVectorEnv(num_envs=0)
+    with pytest.raises(ValueError, match="num_threads"):
+        fvvha_gym.ValveLiftVectorEnv(num_envs=2, num_threads=0)
+    with pytest.raises(ValueError, match="params_per_env"):
+        fvvha_gym.ValveLiftVectorEnv(num_envs=2, params_per_env=[{}])
+
+
+def test_plant_rhs_and_simulate_reject_bad_input() -> None:
+    with pytest.raises(ValueError, match="shape"):
+        fvvha_gym.plant_rhs([0.0] * 5, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        fvvha_gym.plant_rhs([0.0, 0.0, 5e5, 5e5, np.nan, 0.0], 0.0)
+    with pytest.raises(ValueError, match="valve_opening"):
+        fvvha_gym.plant_rhs([0.0, 0.0, 5e5, 5e5, 5e5, 0.0], float("inf"))
+    with pytest.raises(ValueError, match="controller|baseline"):
+        fvvha_gym.simulate(controller="mpc")
+    with pytest.raises(ValueError, match="cycles"):
+        fvvha_gym.simulate(cycles=0)
