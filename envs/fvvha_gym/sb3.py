@@ -41,8 +41,8 @@ class RustVecEnv(VecEnv):
         self.env_kwargs = dict(kwargs)
         self.max_episode_steps = max_episode_steps
         observation_space, action_space = make_spaces(self._batch)
+        self.render_mode = None  # read by VecEnv.__init__
         super().__init__(self._batch.num_envs, observation_space, action_space)
-        self.render_mode = None
         self._actions: np.ndarray | None = None
         self._seeded = False
 
