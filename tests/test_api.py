@@ -1,0 +1,66 @@
+"""The package's functions beside the environments, and its typing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import fvvha_gym
+
+PACKAGE = Path(fvvha_gym.__file__).parent
+
+
+def test_simulate_records_trajectories_and_matches_the_environment_with_zero_residual() -> None:
+    sim = fvvha_gym.simulate(controller="bif", scenario="steady", engine_speed=1200.0, lift=12.0, cycles=2, record_every=10)
+    t = sim.trajectory
+    assert set(t) == {"time", "lift", "velocity", "p_b", "p_c", "p_d", "spool", "reference", "command", "baseline_command"}
+    assert all(len(v) == len(t["time"]) for v in t.values()) and len(t["time"]) > 1000
+    assert abs(t["lift"].max() - 0.012) < 1e-4
+    assert [c["cycle"] for c in sim.cycles] == [0.0, 1.0]
+    env = fvvha_gym.ValveLiftEnv()
+    env.reset(seed=0)
+    cycles = []
+    while len(cycles) < 2:
+        info = env.step(np.zeros(1))[4]
+        cycles += [info["cycle"]] if "cycle" in info else []
+    # The same loop without an agent: same metrics (the sensors are ideal, so the seed does not matter).
+    assert cycles == sim.cycles
+
+
+def test_pid_tracks_worse_than_bif_through_simulate() -> None:
+    bif = fvvha_gym.simulate("bif", cycles=2).cycles[-1]
+    pid = fvvha_gym.simulate("pid", cycles=2).cycles[-1]
+    assert pid["max_abs_error"] > 10 * bif["max_abs_error"]
+
+
+def test_plant_rhs_at_rest_and_under_supply() -> None:
+    p = fvvha_gym.default_params()
+    at_rest = [0.0, 0.0, p["p_l"], p["p_l"], p["p_l"], 0.0]
+    np.testing.assert_array_equal(fvvha_gym.plant_rhs(at_rest, 0.0), np.zeros(6))
+    # Valve open to supply: chamber C fills at beta_e / V_C * C_dC omega x_v sqrt(2/rho (P_h - P_C)).
+    rate = fvvha_gym.plant_rhs(at_rest, 2.0)
+    expected = p["beta_e"] / p["v_c"] * p["c_dc"] * p["omega"] * 2.0 * np.sqrt(2 / p["rho"] * (p["p_h"] - p["p_l"]))
+    assert np.isclose(rate[3], expected, rtol=1e-12)
+    heavier = fvvha_gym.plant_rhs(at_rest, 2.0, params={"v_c": 2 * p["v_c"]})
+    assert np.isclose(heavier[3], expected / 2, rtol=1e-12)
+
+
+def test_parameter_mapping_has_units_and_sources() -> None:
+    info = fvvha_gym.parameter_info()
+    defaults = fvvha_gym.default_params()
+    assert set(info) == set(defaults)
+    assert info["m"]["unit"] == "kg" and info["m"]["default"] == defaults["m"] == 0.17
+    assert all(entry["source"] and entry["unit"] for entry in info.values())
+
+
+def test_the_stub_matches_the_binary() -> None:
+    done = subprocess.run([sys.executable, "-m", "mypy.stubtest", "fvvha_gym._core"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_the_package_type_checks() -> None:
+    done = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", str(PACKAGE)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
