@@ -169,7 +169,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_names: tuple[str, ...] = tuple(self._batch.observation_names)
         # Replay log for pickling: the last explicit seed, resets since, actions since the last reset.
         self._seeded = False
-        self._seed_log: tuple[int | None, int, list[np.ndarray]] = (None, 0, [])
+        self._seed_log: tuple[int | None, int, list[list[float]]] = (None, 0, [])
         self._history: dict[str, list[float]] = {key: [] for key in ("time", "reference", "lift", "command")}
         self._steps = 0
         self._figure: Any = None
@@ -208,21 +208,23 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         return obs, {}
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        actions = as_actions(action, 1, self._batch.action_dim, batched=False)
-        out = self._batch.step(actions)
-        self._seed_log[2].append(actions[0])
+        if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == self.action_space.shape:
+            values = action.tolist()  # the common case; the core rejects non-finite entries by name
+        else:
+            values = as_actions(action, 1, self._batch.action_dim, batched=False)[0].tolist()
+        obs, reward, terminated, truncated, terms, cycle, code, failure = self._batch.step_one(values)
+        self._seed_log[2].append(values)
         self._steps += 1
-        info: dict[str, Any] = {key: float(out[key][0]) for key in STEP_INFO_KEYS}
-        if out["cycle_mask"][0]:
-            info["cycle"] = dict(zip(CYCLE_METRIC_NAMES, map(float, out["cycle"][0])))
-        terminated = bool(out["terminated"][0])
+        info: dict[str, Any] = dict(zip(STEP_INFO_KEYS, terms))
+        if cycle is not None:
+            info["cycle"] = dict(zip(CYCLE_METRIC_NAMES, cycle))
         if terminated:
-            info["termination_reason"] = TERMINATION_REASONS[int(out["termination"][0])]
-            if out["failure"][0] is not None:
-                info["failure"] = out["failure"][0]
+            info["termination_reason"] = TERMINATION_REASONS[code]
+            if failure is not None:
+                info["failure"] = failure
         if self.render_mode is not None:
             self._record(info)
-        return out["obs"][0], float(out["reward"][0]), terminated, bool(out["truncated"][0]), info
+        return obs, reward, terminated, truncated, info
 
     def _record(self, info: Mapping[str, Any]) -> None:
         if "cycle" in info:
@@ -259,7 +261,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
             "kwargs": self._kwargs,
             "render_mode": self.render_mode,
             "seeded": self._seeded,
-            "seed_log": (seed, resets, [a.copy() for a in actions]),
+            "seed_log": (seed, resets, list(actions)),
             "np_random": self._np_random,
         }
 
@@ -271,7 +273,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
             for _ in range(resets):
                 self._batch.reset([None])
             for action in actions:
-                self._batch.step(action.reshape(1, -1))
+                self._batch.step_one(action)
             self._seeded = True
             self._seed_log = (seed, resets, list(actions))
             self._steps = len(actions)

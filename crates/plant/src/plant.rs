@@ -243,7 +243,7 @@ impl Model {
     /// Pressure rates of chambers B, C, D, eqs. (2)-(9), for the lift rate
     /// `lift_rate` and real valve opening `x_v` \[Pa/s\]; volumes constant
     /// (paper, after eq. 4).
-    #[inline]
+    #[inline(always)]
     pub fn pressure_rates(&self, s: &PlantState, lift_rate: f64, x_v: f64) -> [f64; 3] {
         let p = &self.params;
         let q_b = self.port_b * self.orifice(p.p_l - s.p_b);

@@ -224,6 +224,21 @@ impl TaskBatch {
         Ok(self.observations().into_pyarray(py))
     }
 
+    /// The step of a batch of one environment without autoreset (the single
+    /// environment's fast path: no arrays but the observation).
+    fn step_one<'py>(&mut self, py: Python<'py>, action: Vec<f64>) -> PyResult<SingleStep<'py>> {
+        if self.tasks.len() != 1 || self.autoreset != Autoreset::Disabled {
+            return Err(InvalidInputError::new_err("step_one needs a batch of one environment without autoreset"));
+        }
+        let task = &mut self.tasks[0];
+        let o = detached(py, || task.step(&action))?;
+        let obs = PyArray1::from_slice(py, task.observation());
+        let values = [o.tracking, o.effort, o.seating, o.lift, o.reference, o.command];
+        let cycle = o.completed_cycle.map(|c| c.to_array());
+        let (code, message) = termination_code(o.terminated);
+        Ok((obs, o.reward, code != TERMINATION_NONE, o.truncated, values, cycle, code, message))
+    }
+
     /// Steps every environment with its row of `actions` (shape
     /// num_envs x action_dim). Returns a dict of arrays, one entry per
     /// environment: obs, reward, terminated, truncated, the reward terms,
@@ -289,14 +304,7 @@ impl TaskBatch {
             (lift[i], reference[i], command[i]) = (o.lift, o.reference, o.command);
             truncated[i] = o.truncated;
             terminated[i] = o.terminated.is_some();
-            codes[i] = match o.terminated {
-                None => TERMINATION_NONE,
-                Some(Termination::LiftError) => TERMINATION_LIFT_ERROR,
-                Some(Termination::NumericalFailure(message)) => {
-                    messages[i] = Some(message);
-                    TERMINATION_NUMERICAL_FAILURE
-                }
-            };
+            (codes[i], messages[i]) = termination_code(o.terminated);
             if let Some(c) = o.completed_cycle {
                 cycle_mask[i] = true;
                 cycle.row_mut(i).iter_mut().zip(c.to_array()).for_each(|(o, v)| *o = v);
@@ -331,6 +339,20 @@ impl TaskBatch {
         Ok(out)
     }
 }
+
+/// The termination as a code for Python and, for a numerical failure, its message.
+fn termination_code(termination: Option<Termination>) -> (i8, Option<String>) {
+    match termination {
+        None => (TERMINATION_NONE, None),
+        Some(Termination::LiftError) => (TERMINATION_LIFT_ERROR, None),
+        Some(Termination::NumericalFailure(message)) => (TERMINATION_NUMERICAL_FAILURE, Some(message)),
+    }
+}
+
+/// What `TaskBatch.step_one` returns: obs, reward, terminated, truncated,
+/// (tracking, effort, seating, lift, reference, command), the completed
+/// cycle's metrics, the termination code and a failure message.
+type SingleStep<'py> = (Bound<'py, PyArray1<f32>>, f64, bool, bool, [f64; 6], Option<[f64; 12]>, i8, Option<String>);
 
 fn params_map(p: &Params) -> BTreeMap<&'static str, f64> {
     FIELDS.iter().map(|f| f.name).zip(p.values()).collect()
