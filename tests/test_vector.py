@@ -87,15 +87,16 @@ def test_cycle_metrics_arrive_as_masked_arrays() -> None:
 
 
 def test_thread_count_does_not_change_results_and_copies_get_their_own_plants() -> None:
+    n = 12  # batches below 4 environments per thread run on the calling thread
     results = []
     for threads in (1, 2):
-        vec = fvvha_gym.ValveLiftVectorEnv(num_envs=6, num_threads=threads, **RANDOMIZED)
+        vec = fvvha_gym.ValveLiftVectorEnv(num_envs=n, num_threads=threads, **RANDOMIZED)
         assert vec.num_threads == threads
         vec.reset(seed=4)
         masses = [p["m"] for p in vec.true_params()]
-        out = [vec.step(np.full((6, 1), 0.3))[0] for _ in range(50)]
+        out = [vec.step(np.full((n, 1), 0.3))[0] for _ in range(50)]
         results.append((masses, np.array(out)))
-    assert results[0][0] == results[1][0] and len(set(results[0][0])) == 6
+    assert results[0][0] == results[1][0] and len(set(results[0][0])) == n
     np.testing.assert_array_equal(results[0][1], results[1][1])
 
 

@@ -104,21 +104,21 @@ impl TaskBatch {
         obs
     }
 
-    /// Runs `f` over all tasks on the batch's pool (or serially with one thread).
+    /// Runs `f` over all tasks on the batch's pool, or on the calling thread
+    /// with one thread or a batch too small to share: handing work to the pool
+    /// costs tens of microseconds, more than a few environments' steps gain.
     fn for_each<R: Send>(
         &mut self,
         py: Python<'_>,
         f: impl Fn(usize, &mut Task, &mut bool) -> Result<R, Error> + Send + Sync,
     ) -> PyResult<Vec<R>> {
-        let (tasks, flags, pool) = (&mut self.tasks, &mut self.needs_reset, &self.pool);
-        detached(py, move || {
-            let run = || -> Result<Vec<R>, Error> {
+        let (tasks, flags) = (&mut self.tasks, &mut self.needs_reset);
+        let pool = self.pool.as_ref().filter(|pool| tasks.len() >= 4 * pool.current_num_threads());
+        detached(py, move || match pool {
+            Some(pool) => pool.install(|| {
                 tasks.par_iter_mut().zip(flags.par_iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect()
-            };
-            match pool {
-                Some(pool) => pool.install(run),
-                None => tasks.iter_mut().zip(flags.iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect(),
-            }
+            }),
+            None => tasks.iter_mut().zip(flags.iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect(),
         })
     }
 }
