@@ -69,12 +69,6 @@ enum Autoreset {
     SameStep,
 }
 
-/// One environment's result of a batch step.
-enum Row {
-    Stepped(fvvha_plant::task::StepOutcome),
-    Reset,
-}
-
 /// `num_envs` tasks stepped together, in parallel, with the GIL released.
 #[pyclass(module = "fvvha_gym._core")]
 struct TaskBatch {
@@ -264,7 +258,7 @@ impl TaskBatch {
             if *needs_reset {
                 *needs_reset = false;
                 task.reset(None)?;
-                return Ok((Row::Reset, None));
+                return Ok((None, None)); // the NEXT_STEP reset step
             }
             let outcome = task.step(&rows[i])?;
             let done = outcome.terminated.is_some() || outcome.truncated;
@@ -275,7 +269,7 @@ impl TaskBatch {
                 final_obs = Some(task.observation().to_vec());
                 task.reset(None)?;
             }
-            Ok((Row::Stepped(outcome), final_obs))
+            Ok((Some(outcome), final_obs))
         })?;
 
         let f64s = || Array1::<f64>::zeros(n);
@@ -293,12 +287,9 @@ impl TaskBatch {
                 final_mask[i] = true;
                 final_obs.row_mut(i).iter_mut().zip(last).for_each(|(o, v)| *o = v);
             }
-            let o = match row {
-                Row::Reset => {
-                    was_reset[i] = true;
-                    continue;
-                }
-                Row::Stepped(o) => o,
+            let Some(o) = row else {
+                was_reset[i] = true;
+                continue;
             };
             (reward[i], tracking[i], effort[i], seating[i]) = (o.reward, o.tracking, o.effort, o.seating);
             (lift[i], reference[i], command[i]) = (o.lift, o.reference, o.command);
