@@ -4,14 +4,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
-
 import numpy as np
 
 import fvvha_gym
-
-PACKAGE = Path(fvvha_gym.__file__).parent
-
 
 def test_simulate_records_trajectories_and_matches_the_environment_with_zero_residual() -> None:
     sim = fvvha_gym.simulate(controller="bif", scenario="steady", engine_speed=1200.0, lift=12.0, cycles=2, record_every=10)
@@ -62,5 +57,6 @@ def test_the_stub_matches_the_binary() -> None:
 
 
 def test_the_package_type_checks() -> None:
-    done = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", str(PACKAGE)], capture_output=True, text=True)
+    # By package name: the installed package may live in site-packages, which mypy will not check by path.
+    done = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "-p", "fvvha_gym"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
