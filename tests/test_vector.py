@@ -77,6 +77,25 @@ def test_next_step_autoreset_and_info_masks() -> None:
     assert not info["_tracking"].any()
 
 
+def test_same_step_autoreset_returns_the_reset_observation_and_the_final_one() -> None:
+    vec = fvvha_gym.ValveLiftVectorEnv(num_envs=2, max_episode_steps=3, autoreset_mode=AutoresetMode.SAME_STEP, **SHORT)
+    assert vec.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    single = gym.make("fvvha_gym/ValveLift-v0", max_episode_steps=3, **SHORT)
+    vec.reset(seed=0)
+    single.reset(seed=0)
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = vec.step(np.zeros((2, 1)))
+        last, single_reward, *_ , single_info = single.step(np.zeros(1))
+    assert truncated.all() and reward[0] == single_reward
+    np.testing.assert_array_equal(info["final_obs"][0], last)
+    np.testing.assert_array_equal(obs[0], single.reset()[0])
+    assert info["_final_obs"].all() and info["final_info"]["_tracking"].all()
+    assert info["final_info"]["tracking"][0] == single_info["tracking"]
+    assert not info["_tracking"].any(), "the step's own info belongs to the final info"
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        fvvha_gym.ValveLiftVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.DISABLED)
+
+
 def test_cycle_metrics_arrive_as_masked_arrays() -> None:
     vec = fvvha_gym.ValveLiftVectorEnv(num_envs=2, **SHORT)
     vec.reset(seed=0)

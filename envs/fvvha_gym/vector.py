@@ -67,6 +67,10 @@ def seed_list(seed: int | Sequence[int] | None, num_envs: int) -> list[int | Non
     return [None if s is None else int(s) for s in seeds]
 
 
+#: The autoreset modes supported, and the Rust batch's name of each.
+AUTORESET = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step"}
+
+
 class ValveLiftVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`fvvha_gym.env.ValveLiftEnv` in one Rust batch.
 
@@ -77,10 +81,13 @@ class ValveLiftVectorEnv(VectorEnv):
     and every keyword argument of the single environment. Each copy draws
     its own randomized true plant from its own seed.
 
-    Autoreset: Gymnasium's NEXT_STEP. The step after an episode ended
-    returns the reset observation, reward 0 and no termination. ``info`` is
-    a dict of arrays, each key with a ``_key`` mask; ``info["cycle"]`` is a
-    dict of arrays of the per-cycle metrics with mask ``_cycle``.
+    ``autoreset_mode``: Gymnasium's ``NEXT_STEP`` (default: the step after
+    an episode ended returns the reset observation, reward 0 and no
+    termination, ignoring its action) or ``SAME_STEP`` (the ending step
+    returns the reset observation, with ``info["final_obs"]`` and
+    ``info["final_info"]``). ``info`` is a dict of arrays, each key with a
+    ``_key`` mask; ``info["cycle"]`` is a dict of arrays of the per-cycle
+    metrics with mask ``_cycle``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -91,11 +98,17 @@ class ValveLiftVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         num_threads: int | None = None,
         params_per_env: Sequence[Any] | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
         if "render_mode" in kwargs and kwargs.pop("render_mode") is not None:
             raise ValueError("the vector environment does not render; use the single environment")
-        self._batch = make_batch(num_envs, "next_step", num_threads, max_episode_steps, params_per_env, kwargs)
+        mode = next((m for m in AUTORESET if autoreset_mode in (m, m.value)), None)
+        if mode is None:
+            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP, got {autoreset_mode!r}")
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self._batch = make_batch(num_envs, AUTORESET[mode], num_threads, max_episode_steps, params_per_env, kwargs)
         self.num_envs = self._batch.num_envs
         self.single_observation_space, self.single_action_space = make_spaces(self._batch)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -123,23 +136,41 @@ class ValveLiftVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         out = self._batch.step(as_actions(actions, self.num_envs, self._batch.action_dim, batched=True))
-        stepped = ~out["was_reset"]
-        info: dict[str, Any] = {}
-        for key in STEP_INFO_KEYS:
-            info[key] = out[key]
-            info[f"_{key}"] = stepped
-        if out["cycle_mask"].any():
-            info["cycle"] = {name: out["cycle"][:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
-            info["cycle"].update({f"_{name}": out["cycle_mask"] for name in CYCLE_METRIC_NAMES})
-            info["_cycle"] = out["cycle_mask"]
-        if out["terminated"].any():
-            reasons = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(out["terminated"]):
-                reasons[i] = TERMINATION_REASONS[int(out["termination"][i])]
-            info["termination_reason"] = reasons
-            info["_termination_reason"] = out["terminated"].copy()
-            failed = np.array([f is not None for f in out["failure"]])
-            if failed.any():
-                info["failure"] = np.array(out["failure"], dtype=object)
-                info["_failure"] = failed
+        if self.autoreset_mode is AutoresetMode.NEXT_STEP:
+            info = step_info(out, ~out["was_reset"])
+        else:
+            done = out["final_mask"]
+            info = step_info(out, ~done)
+            if done.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in np.flatnonzero(done):
+                    final_obs[i] = out["final_obs"][i]
+                info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(out, done), _final_info=done)
         return out["obs"], out["reward"], out["terminated"], out["truncated"], info
+
+
+def step_info(out: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """Gymnasium's dict-of-arrays info of a batch step for the copies in `mask`."""
+    info: dict[str, Any] = {}
+    for key in STEP_INFO_KEYS:
+        info[key] = out[key]
+        info[f"_{key}"] = mask
+    cycle_mask = out["cycle_mask"] & mask
+    if cycle_mask.any():
+        info["cycle"] = {name: out["cycle"][:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
+        info["cycle"].update({f"_{name}": cycle_mask for name in CYCLE_METRIC_NAMES})
+        info["_cycle"] = cycle_mask
+    terminated = out["terminated"] & mask
+    if terminated.any():
+        reasons = np.full(len(mask), None, dtype=object)
+        failures = np.full(len(mask), None, dtype=object)
+        for i in np.flatnonzero(terminated):
+            reasons[i] = TERMINATION_REASONS[int(out["termination"][i])]
+            failures[i] = out["failure"][i]
+        info["termination_reason"] = reasons
+        info["_termination_reason"] = terminated
+        failed = np.array([f is not None for f in failures])
+        if failed.any():
+            info["failure"] = failures
+            info["_failure"] = failed
+    return info
