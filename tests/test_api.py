@@ -60,3 +60,12 @@ def test_the_package_type_checks() -> None:
     # By package name: the installed package may live in site-packages, which mypy will not check by path.
     done = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "-p", "fvvha_gym"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_importing_the_package_needs_only_numpy_and_gymnasium() -> None:
+    code = (
+        "import sys, fvvha_gym, gymnasium; gymnasium.make('fvvha_gym/ValveLift-v0').reset(seed=0); "
+        "print(sorted(m for m in ('torch', 'stable_baselines3', 'matplotlib', 'yaml') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

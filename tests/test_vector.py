@@ -156,3 +156,18 @@ def test_sb3_learns_on_the_adapter(algo: str, tmp_path: Any) -> None:
     model.save(tmp_path / "model")
     action, _ = cls.load(tmp_path / "model", device="cpu").predict(venv.reset(), deterministic=True)
     assert action.shape == (4, 1)
+
+
+def test_sb3_subprocess_vector_env_runs_the_pickled_environments() -> None:
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    # The workers start fresh interpreters: the "module:" prefix makes them import fvvha_gym (which registers the ids).
+    env_fns = [lambda: gym.make("fvvha_gym:fvvha_gym/ValveLift-v0", **SHORT) for _ in range(2)]
+    venv = SubprocVecEnv(env_fns)
+    try:
+        venv.seed(3)
+        obs = venv.reset()
+        obs, rewards, dones, infos = venv.step(np.zeros((2, 1), np.float32))
+        assert obs.shape == (2, 16) and np.isfinite(rewards).all() and "tracking" in infos[0]
+    finally:
+        venv.close()
