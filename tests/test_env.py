@@ -148,3 +148,16 @@ def test_render_draws_the_current_cycle() -> None:
     assert image is not None and image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
     assert image.std() > 10, "the figure has content"
     env.close()
+
+
+def test_episode_steps_gives_the_time_limit_for_other_arguments() -> None:
+    kwargs = {"decimation": 4, "cycles": 3, "engine_speed": 600.0}
+    steps = fvvha_gym.episode_steps(**kwargs)
+    assert steps == 3 * 10_000 // 4  # 0.2 s cycles of 10 000 ticks
+    env = gym.make("fvvha_gym/ValveLift-v0", max_episode_steps=steps, **kwargs)
+    env.reset(seed=0)
+    for step in range(1, steps + 1):
+        *_, terminated, truncated, _ = env.step(np.zeros(1, np.float32))
+        if truncated or terminated:
+            break
+    assert (step, truncated) == (steps, True)

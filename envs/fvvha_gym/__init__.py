@@ -14,7 +14,7 @@ import gymnasium
 import numpy as np
 
 from . import _config, _core
-from ._config import DEFAULT_RANDOMIZATION, ParamsArg
+from ._config import DEFAULT_RANDOMIZATION, ParamsArg, episode_steps
 from ._core import InvalidInputError, InvalidParameterError, NumericalFailureError, ParameterFileError
 from .env import CYCLE_METRIC_NAMES, ValveLiftEnv
 from .vector import ValveLiftVectorEnv
@@ -112,6 +112,7 @@ __all__ = [
     "ValveLiftEnv",
     "ValveLiftVectorEnv",
     "default_params",
+    "episode_steps",
     "parameter_info",
     "plant_rhs",
     "simulate",

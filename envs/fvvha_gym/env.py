@@ -115,7 +115,10 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Episode End
 
     Truncation after ``cycles`` engine cycles (and by the registered
-    ``max_episode_steps``). Termination when |lift - x_1d| exceeds
+    ``max_episode_steps``, which is exactly that length for the registered
+    arguments: with a smaller ``decimation``, more ``cycles`` or a slower
+    engine, pass ``max_episode_steps=fvvha_gym.episode_steps(**kwargs)`` to
+    ``gymnasium.make`` as well). Termination when |lift - x_1d| exceeds
     ``max_lift_error`` or the simulation reports a numerical failure;
     ``info["termination_reason"]`` says which (``"lift_error"`` or
     ``"numerical_failure"``, with ``info["failure"]``) and the observation
