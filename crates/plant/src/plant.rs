@@ -6,7 +6,7 @@
 //! parameters. Where the printed equations cannot be used literally the
 //! choices of PHYSICS-NOTES.md are taken and named next to the code.
 
-use crate::ode::OdeSystem;
+use crate::ode::{Method, OdeSystem};
 use crate::params::Params;
 use crate::valve::dead_band;
 
@@ -371,6 +371,72 @@ impl<'a> PlantOverSubstep<'a> {
         bounds[1..n].sort_unstable_by(f64::total_cmp);
         bounds[n] = 1.0;
         n + 1
+    }
+}
+
+impl PlantOverSubstep<'_> {
+    /// The substep of a valve held on its seat, if it stays held: lift,
+    /// velocity and bristle do not move (the seat's reaction balances eq. 1;
+    /// eq. 22 with v = 0), so only the pressures do (eqs. 2-9 with y' = 0).
+    /// Chambers B and D, the stiff part of the plant through their ports (up
+    /// to 1e6 1/s), take one exponential Euler step x + h phi_1(h J) f, exact
+    /// for their port law linearized at the substep's start; it is taken only
+    /// while both are in the laminar region within dP_lam of P_l, where that
+    /// law is a gentle cubic (seated, they sit a few hundred Pa from P_l;
+    /// outside it, linearizing the square root law would overshoot). Chamber C, driven by the moving spool, is integrated
+    /// by `method` over the smooth pieces with P_B and P_D at their start
+    /// values, which enter its rate only through the leakage C_lB, C_lD.
+    /// None when the valve is not held at the start or at the end: the
+    /// caller then integrates the full plant.
+    pub(crate) fn held_on_seat(&self, s: &PlantState, bounds: &[f64], h: f64, method: Method) -> Option<PlantState> {
+        let model = self.model;
+        let p = model.params();
+        let laminar = |pressure: f64| (pressure - p.p_l).abs() < p.laminar_dp;
+        let held = |x: &PlantState| {
+            x.lift == 0.0
+                && x.velocity == 0.0
+                && laminar(x.p_b)
+                && laminar(x.p_d)
+                && model.held_by_stop(x, model.net_force(x, model.friction_force(0.0, 0.0, x.bristle, 0.0)))
+        };
+        if !held(s) {
+            return None;
+        }
+        let [p_b_rate, _, p_d_rate] = model.pressure_rates(s, 0.0, 0.0);
+        let (j_b, j_d) = model.port_rates(s);
+        let chamber_c = ChamberC { substep: self, p_b: s.p_b, p_d: s.p_d };
+        let mut p_c = [s.p_c];
+        for w in bounds.windows(2) {
+            p_c = method.step(&chamber_c, w[0] * h, &p_c, (w[1] - w[0]) * h);
+        }
+        let end = PlantState {
+            p_b: (s.p_b + h * crate::math::phi1(j_b * h) * p_b_rate).max(p.p_min),
+            p_c: p_c[0].max(p.p_min),
+            p_d: (s.p_d + h * crate::math::phi1(j_d * h) * p_d_rate).max(p.p_min),
+            ..*s
+        };
+        held(&end).then_some(end)
+    }
+}
+
+/// Chamber C of a seated valve, eqs. (3), (6), (8)-(9) with y' = 0 and
+/// P_B, P_D given: dP_C/dt = beta_e / V_C (Q_C(x_v(t), P_C) - Q_CB - Q_CD).
+struct ChamberC<'a, 'b> {
+    substep: &'a PlantOverSubstep<'b>,
+    p_b: f64,
+    p_d: f64,
+}
+
+impl OdeSystem<1> for ChamberC<'_, '_> {
+    #[inline]
+    fn derivative(&self, t: f64, x: &[f64; 1]) -> [f64; 1] {
+        let model = self.substep.model;
+        let p = model.params();
+        let p_c = x[0];
+        let flow =
+            model.valve_flow(self.substep.opening_at(t), p_c) - p.c_lb * (p_c - self.p_b) - p.c_ld * (p_c - self.p_d);
+        let rate = model.beta_over_v_c * flow;
+        [if p_c <= p.p_min && rate < 0.0 { 0.0 } else { rate }]
     }
 }
 

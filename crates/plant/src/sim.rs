@@ -31,11 +31,21 @@ pub struct SimConfig {
     /// Seed of the sensor-noise stream.
     pub seed: u64,
     pub sensors: SensorConfig,
+    /// Integrate substeps in which the valve stays on its seat with the
+    /// cheaper held-valve step (README, Integrator); off, every substep
+    /// integrates the full plant.
+    pub held_shortcut: bool,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
-        Self { method: Method::Rk4, substeps: DEFAULT_SUBSTEPS, seed: 0, sensors: SensorConfig::default() }
+        Self {
+            method: Method::Rk4,
+            substeps: DEFAULT_SUBSTEPS,
+            seed: 0,
+            sensors: SensorConfig::default(),
+            held_shortcut: true,
+        }
     }
 }
 
@@ -165,11 +175,15 @@ impl ClosedLoop {
             let before = self.state;
             let mut bounds = [0.0; MAX_PIECE_BOUNDS];
             let pieces = ode.smooth_pieces(&mut bounds);
-            let mut x = before.to_array();
-            for w in bounds[..pieces].windows(2) {
-                x = self.config.method.step(&ode, w[0] * h, &x, (w[1] - w[0]) * h);
-            }
-            let mut after = PlantState::from_array(&x);
+            let held =
+                self.config.held_shortcut.then(|| ode.held_on_seat(&before, &bounds[..pieces], h, self.config.method));
+            let mut after = held.flatten().unwrap_or_else(|| {
+                let mut x = before.to_array();
+                for w in bounds[..pieces].windows(2) {
+                    x = self.config.method.step(&ode, w[0] * h, &x, (w[1] - w[0]) * h);
+                }
+                PlantState::from_array(&x)
+            });
             if let Some(v) = project_onto_stops(&before, &mut after, self.model.params()) {
                 landing = Some(landing.map_or(v, |w| w.max(v)));
             }

@@ -373,8 +373,13 @@ impl Task {
     ) -> Result<ClosedLoop> {
         let schedule = config.scenario.schedule(rng)?;
         let controller = AnyController::paper(config.baseline, nominal)?;
-        let sim_config =
-            SimConfig { method: config.method, substeps: config.substeps, seed: sensor_seed, sensors: config.sensors };
+        let sim_config = SimConfig {
+            method: config.method,
+            substeps: config.substeps,
+            seed: sensor_seed,
+            sensors: config.sensors,
+            ..SimConfig::default()
+        };
         ClosedLoop::new(truth, controller, schedule, sim_config)
     }
 

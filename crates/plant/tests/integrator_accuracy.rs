@@ -1,6 +1,7 @@
 //! Choice of the plant integrator by measured accuracy and cost.
 //!
-//! Reference: RK4 with 256 substeps per 20 us tick. Over one full engine
+//! Reference: RK4 with 256 substeps per 20 us tick, every substep integrating
+//! the full plant (no held-valve shortcut). Over one full engine
 //! cycle at 1200 r/min and 12 mm under closed-loop BIF control, the default
 //! integrator must keep the lift within 1 um RMS and P_C within 1 kPa RMS.
 //! Two comparisons are made:
@@ -23,27 +24,31 @@ use fvvha_plant::{AnyController, ClosedLoop, ControllerKind, CycleSpec, LiftSche
 
 const CYCLE_TICKS: u64 = 5000; // 100 ms at 50 kHz
 
-fn closed_loop(kind: ControllerKind, method: Method, substeps: usize) -> ClosedLoop {
+/// How the plant is integrated: method, substeps per tick, held-valve shortcut.
+type Integrator = (Method, usize, bool);
+
+fn closed_loop(kind: ControllerKind, (method, substeps, held_shortcut): Integrator) -> ClosedLoop {
     let p = Params::default();
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
     let controller = AnyController::paper(kind, p).unwrap();
-    ClosedLoop::new(p, controller, schedule, SimConfig { method, substeps, ..SimConfig::default() }).unwrap()
+    let config = SimConfig { method, substeps, held_shortcut, ..SimConfig::default() };
+    ClosedLoop::new(p, controller, schedule, config).unwrap()
 }
 
 fn rms(a: &[f64], b: &[f64]) -> f64 {
     (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
 }
 
-fn bif_cycle(method: Method, substeps: usize) -> Trajectory {
-    let mut sim = closed_loop(ControllerKind::Bif, method, substeps);
+fn bif_cycle(integrator: Integrator) -> Trajectory {
+    let mut sim = closed_loop(ControllerKind::Bif, integrator);
     let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
     sim.run(CYCLE_TICKS, Some(&mut t)).unwrap();
     t
 }
 
-/// (lift RMS \[m\], P_C RMS \[Pa\]) of replaying `reference`'s commands with `substeps`.
-fn replay_error(reference: &Trajectory, method: Method, substeps: usize) -> (f64, f64) {
-    let mut sim = closed_loop(ControllerKind::None, method, substeps);
+/// (lift RMS \[m\], P_C RMS \[Pa\]) of replaying `reference`'s commands with `integrator`.
+fn replay_error(reference: &Trajectory, integrator: Integrator) -> (f64, f64) {
+    let mut sim = closed_loop(ControllerKind::None, integrator);
     let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
     for &u in &reference.command {
         t.record(&sim.tick(u).unwrap());
@@ -63,35 +68,38 @@ fn rk4_stable_step(p: &Params) -> f64 {
 #[test]
 fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() {
     let p = Params::default();
-    let reference = bif_cycle(Method::Rk4, 256);
-    println!("| method | substeps | replay lift RMS um | replay P_C RMS kPa | closed-loop lift RMS um | closed-loop P_C RMS kPa |");
-    println!("|---|---|---|---|---|---|");
+    let reference = bif_cycle((Method::Rk4, 256, false));
+    println!("| method | substeps | held shortcut | replay lift RMS um | replay P_C RMS kPa | closed-loop lift RMS um | closed-loop P_C RMS kPa |");
+    println!("|---|---|---|---|---|---|---|");
     let mut measured = Vec::new();
-    for (method, substeps) in [
-        (Method::Rk4, 4),
-        (Method::Rk4, 6),
-        (Method::Rk4, DEFAULT_SUBSTEPS),
-        (Method::Rk4, 16),
-        (Method::Rk4, 128),
-        (Method::EtdRk4, 4),
-        (Method::EtdRk4, 5),
-        (Method::EtdRk4, 6),
+    for integrator in [
+        (Method::Rk4, 4, true),
+        (Method::Rk4, 6, true),
+        (Method::Rk4, DEFAULT_SUBSTEPS, true),
+        (Method::Rk4, DEFAULT_SUBSTEPS, false),
+        (Method::Rk4, 16, true),
+        (Method::Rk4, 128, true),
+        (Method::EtdRk4, 4, true),
+        (Method::EtdRk4, 5, true),
+        (Method::EtdRk4, 6, true),
     ] {
-        let run = bif_cycle(method, substeps);
+        let run = bif_cycle(integrator);
         let closed = (rms(&run.lift, &reference.lift), rms(&run.p_c, &reference.p_c));
-        let replay = replay_error(&reference, method, substeps);
+        let replay = replay_error(&reference, integrator);
+        let (method, substeps, shortcut) = integrator;
         println!(
-            "| {method:?} | {substeps} | {:.3} | {:.3} | {:.3} | {:.2} |",
+            "| {method:?} | {substeps} | {} | {:.3} | {:.3} | {:.3} | {:.2} |",
+            if shortcut { "yes" } else { "no" },
             replay.0 * 1e6,
             replay.1 * 1e-3,
             closed.0 * 1e6,
             closed.1 * 1e-3
         );
-        measured.push(((method, substeps), replay, closed));
+        measured.push((integrator, replay, closed));
     }
-    let find = |key: (Method, usize)| measured.iter().find(|m| m.0 == key).map(|m| (m.1, m.2)).unwrap();
+    let find = |key: Integrator| measured.iter().find(|m| m.0 == key).map(|m| (m.1, m.2)).unwrap();
 
-    let ((replay_lift, replay_pc), (closed_lift, _)) = find((Method::Rk4, DEFAULT_SUBSTEPS));
+    let ((replay_lift, replay_pc), (closed_lift, _)) = find((Method::Rk4, DEFAULT_SUBSTEPS, true));
     assert!(closed_lift < 1e-6, "closed-loop lift RMS {closed_lift} m");
     assert!(replay_lift < 1e-6, "replay lift RMS {replay_lift} m");
     assert!(replay_pc < 1e3, "replay P_C RMS {replay_pc} Pa");
@@ -101,11 +109,11 @@ fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() 
     let dt = p.control_period();
     assert!(dt / DEFAULT_SUBSTEPS as f64 <= rk4_stable_step(&p));
     assert!(dt / (DEFAULT_SUBSTEPS - 1) as f64 > rk4_stable_step(&p));
-    let ((lift4, pc4), _) = find((Method::Rk4, DEFAULT_SUBSTEPS / 2));
+    let ((lift4, pc4), _) = find((Method::Rk4, DEFAULT_SUBSTEPS / 2, true));
     assert!(lift4 > 1e-6 || pc4 > 1e3, "half the substeps would also do: {lift4} m, {pc4} Pa");
 
     // The exponential integrator, stable on the ports at any step, meets the
     // target with 6 substeps (the method for stiffer, randomized plants).
-    let ((etd_lift, etd_pc), _) = find((Method::EtdRk4, 6));
+    let ((etd_lift, etd_pc), _) = find((Method::EtdRk4, 6, true));
     assert!(etd_lift < 1e-6 && etd_pc < 1e3, "ETD-RK4 x6: {etd_lift} m, {etd_pc} Pa");
 }
