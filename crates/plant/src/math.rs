@@ -153,8 +153,8 @@ mod tests {
 
     #[test]
     fn phi1_matches_its_closed_form_on_both_sides_of_the_series_switch() {
-        for z in [-3.0, -0.5, -0.499, -0.1, -1e-9, 0.0, 1e-9, 0.3, 0.499, 0.5, 2.0] {
-            let closed: f64 = if z == 0.0 { 1.0 } else { (z as f64).exp_m1() / z };
+        for z in [-3.0f64, -0.5, -0.499, -0.1, -1e-9, 0.0, 1e-9, 0.3, 0.499, 0.5, 2.0] {
+            let closed = if z == 0.0 { 1.0 } else { f64::exp_m1(z) / z };
             assert!((phi1(z) - closed).abs() <= 4.0 * f64::EPSILON * closed, "z = {z}: {} vs {closed}", phi1(z));
         }
     }
