@@ -388,7 +388,14 @@ impl PlantOverSubstep<'_> {
     /// values, which enter its rate only through the leakage C_lB, C_lD.
     /// None when the valve is not held at the start or at the end: the
     /// caller then integrates the full plant.
-    pub(crate) fn held_on_seat(&self, s: &PlantState, bounds: &[f64], h: f64, method: Method) -> Option<PlantState> {
+    pub(crate) fn held_on_seat(
+        &self,
+        s: &PlantState,
+        bounds: &[f64],
+        h: f64,
+        method: Method,
+        tick: &mut HeldSubsteps,
+    ) -> Option<PlantState> {
         let model = self.model;
         let p = model.params();
         let laminar = |pressure: f64| (pressure - p.p_l).abs() < p.laminar_dp;
@@ -399,24 +406,39 @@ impl PlantOverSubstep<'_> {
                 && laminar(x.p_d)
                 && model.held_by_stop(x, model.net_force(x, model.friction_force(0.0, 0.0, x.bristle, 0.0)))
         };
-        if !held(s) {
+        if tick.last_held != Some(*s) && !held(s) {
             return None;
         }
         let [p_b_rate, _, p_d_rate] = model.pressure_rates(s, 0.0, 0.0);
-        let (j_b, j_d) = model.port_rates(s);
+        let [w_b, w_d] = *tick.port_weights.get_or_insert_with(|| {
+            let (j_b, j_d) = model.port_rates(s);
+            [h * crate::math::phi1(j_b * h), h * crate::math::phi1(j_d * h)]
+        });
         let chamber_c = ChamberC { substep: self, p_b: s.p_b, p_d: s.p_d };
         let mut p_c = [s.p_c];
         for w in bounds.windows(2) {
             p_c = method.step(&chamber_c, w[0] * h, &p_c, (w[1] - w[0]) * h);
         }
         let end = PlantState {
-            p_b: (s.p_b + h * crate::math::phi1(j_b * h) * p_b_rate).max(p.p_min),
+            p_b: (s.p_b + w_b * p_b_rate).max(p.p_min),
             p_c: p_c[0].max(p.p_min),
-            p_d: (s.p_d + h * crate::math::phi1(j_d * h) * p_d_rate).max(p.p_min),
+            p_d: (s.p_d + w_d * p_d_rate).max(p.p_min),
             ..*s
         };
-        held(&end).then_some(end)
+        tick.last_held = held(&end).then_some(end);
+        tick.last_held
     }
+}
+
+/// What the held substeps of one tick share: the exponential Euler weights
+/// h phi_1(h J) of chambers B and D, taken at the tick's first held substep
+/// (seated, B and D move by pascals within a tick, so their port slope J does
+/// not change; a step x + w f keeps the exact equilibrium f = 0 for any w),
+/// and the last state found held, so it is not checked twice.
+#[derive(Default)]
+pub(crate) struct HeldSubsteps {
+    port_weights: Option<[f64; 2]>,
+    last_held: Option<PlantState>,
 }
 
 /// Chamber C of a seated valve, eqs. (3), (6), (8)-(9) with y' = 0 and

@@ -11,7 +11,7 @@ use crate::error::{require_finite, Error, Result};
 use crate::metrics::{CycleAccumulator, CycleMetrics};
 use crate::ode::Method;
 use crate::params::Params;
-use crate::plant::{project_onto_stops, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS};
+use crate::plant::{project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS};
 use crate::reference::LiftSchedule;
 use crate::sensors::{Readings, SensorConfig, Sensors};
 use crate::valve::ProportionalValve;
@@ -169,14 +169,18 @@ impl ClosedLoop {
 
         let h = self.dt / self.config.substeps as f64;
         let mut landing: Option<f64> = None;
+        let mut held_substeps = HeldSubsteps::default();
         for _ in 0..self.config.substeps {
             let spool = self.valve.advance_substep();
             let ode = PlantOverSubstep::new(&self.model, 0.0, h, spool);
             let before = self.state;
             let mut bounds = [0.0; MAX_PIECE_BOUNDS];
             let pieces = ode.smooth_pieces(&mut bounds);
-            let held =
-                self.config.held_shortcut.then(|| ode.held_on_seat(&before, &bounds[..pieces], h, self.config.method));
+            let method = self.config.method;
+            let held = self
+                .config
+                .held_shortcut
+                .then(|| ode.held_on_seat(&before, &bounds[..pieces], h, method, &mut held_substeps));
             let mut after = held.flatten().unwrap_or_else(|| {
                 let mut x = before.to_array();
                 for w in bounds[..pieces].windows(2) {

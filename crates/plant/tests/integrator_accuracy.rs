@@ -117,3 +117,32 @@ fn default_integrator_meets_the_accuracy_target_and_is_the_cheapest_that_does() 
     let ((etd_lift, etd_pc), _) = find((Method::EtdRk4, 6, true));
     assert!(etd_lift < 1e-6 && etd_pc < 1e3, "ETD-RK4 x6: {etd_lift} m, {etd_pc} Pa");
 }
+
+#[test]
+fn held_valve_substeps_match_the_full_plant_on_the_seat() {
+    // The first 12.5 ms at 1200 r/min: the valve sits on its seat while BIF
+    // dithers the spool across the dead band to hold P_C.
+    let seated_ticks = 600;
+    let run = |integrator: Integrator| {
+        let mut sim = closed_loop(ControllerKind::Bif, integrator);
+        let mut t = Trajectory::with_capacity(seated_ticks, 1);
+        sim.run(seated_ticks as u64, Some(&mut t)).unwrap();
+        t
+    };
+    let reference = run((Method::Rk4, 256, false));
+    let worst = |a: &Trajectory| {
+        let diff = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(u, v)| (u - v).abs()).fold(0.0, f64::max);
+        [diff(&a.p_b, &reference.p_b), diff(&a.p_c, &reference.p_c), diff(&a.p_d, &reference.p_d)]
+    };
+    let shortcut = run((Method::Rk4, DEFAULT_SUBSTEPS, true));
+    let full = run((Method::Rk4, DEFAULT_SUBSTEPS, false));
+    assert!(shortcut.lift.iter().all(|&y| y == 0.0), "the valve stayed seated");
+    assert_ne!(shortcut.p_b, full.p_b, "the shortcut was taken");
+    let (with, without) = (worst(&shortcut), worst(&full));
+    println!("worst |P - P_ref| over the seated start [Pa] (B, C, D): shortcut {with:?}, full RK4 x8 {without:?}");
+    // B and D take a first-order exponential step: a few pascals of 0.5 MPa
+    // (1e-4 N on the valve), where RK4 x8 is within 0.02 Pa; P_C, the
+    // pressure that matters, is as accurate as with the full plant.
+    assert!(with[0] < 5.0 && with[2] < 5.0, "shortcut B, D errors {with:?} Pa");
+    assert!(with[1] < without[1] + 5.0, "shortcut P_C error {} Pa against {} Pa", with[1], without[1]);
+}
