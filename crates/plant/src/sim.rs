@@ -177,14 +177,15 @@ impl ClosedLoop {
             let mut bounds = [0.0; MAX_PIECE_BOUNDS];
             let pieces = ode.smooth_pieces(&mut bounds);
             let method = self.config.method;
-            let held = self
-                .config
-                .held_shortcut
-                .then(|| ode.held_on_seat(&before, &bounds[..pieces], h, method, &mut held_substeps));
-            let mut after = held.flatten().unwrap_or_else(|| {
+            let held = if self.config.held_shortcut {
+                ode.held_on_seat(&before, &bounds[..pieces], h, method, &mut held_substeps)
+            } else {
+                None
+            };
+            let mut after = held.unwrap_or_else(|| {
                 let mut x = before.to_array();
                 for w in bounds[..pieces].windows(2) {
-                    x = self.config.method.step(&ode, w[0] * h, &x, (w[1] - w[0]) * h);
+                    x = method.step(&ode, w[0] * h, &x, (w[1] - w[0]) * h);
                 }
                 PlantState::from_array(&x)
             });
