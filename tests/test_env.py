@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import fvvha_gym
-from conftest import SHORT, rollout
+from conftest import rollout
 
 
 @pytest.mark.parametrize("env_id", list(fvvha_gym.VARIANTS))
