@@ -28,6 +28,11 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "fvvha_gym/ValveLiftResidualGains-v0": {"action_mode": "residual+gains"},
     "fvvha_gym/ValveLiftRandom-v0": {"scenario": "random"},
     "fvvha_gym/ValveLiftRandomized-v0": {"scenario": "random", "randomize": DEFAULT_RANDOMIZATION},
+    "fvvha_gym/ValveLiftGainsRandomized-v0": {
+        "action_mode": "gains",
+        "scenario": "random",
+        "randomize": DEFAULT_RANDOMIZATION,
+    },
     "fvvha_gym/ValveLiftTransientLift-v0": {"scenario": "transient-lift"},
     "fvvha_gym/ValveLiftTransientSpeed-v0": {"scenario": "transient-speed"},
 }

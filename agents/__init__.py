@@ -1,0 +1,10 @@
+"""Training and evaluation of stable-baselines3 agents on the fvvha_gym
+environments (needs the ``train`` extra).
+
+Commands (run from the repository root)::
+
+    python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v0 --timesteps 200000 --output runs/residual
+    python -m agents.evaluate --agent residual=runs/residual --output reports/residual
+
+``agents.hyperparams/<algo>.yml`` holds the hyperparameters per environment id.
+"""

@@ -1,0 +1,278 @@
+"""Hyperparameter files, the run record written beside each model, and the
+environments and agents built from them.
+
+A hyperparameter file (``agents/hyperparams/<algo>.yml``) maps environment ids
+(or ``default``) to one entry; an entry's keys are the project's own
+(:data:`OWN_KEYS`) or keyword arguments of the algorithm's constructor, and
+every value is plain YAML data: nothing is evaluated.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import platform
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import stable_baselines3
+import torch
+import yaml
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+import fvvha_gym
+from fvvha_gym.sb3 import make_vec_env
+
+from .errors import AgentError
+
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"sac": SAC, "td3": TD3, "ppo": PPO}
+HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+RUN_FILE = "run.json"
+MODEL_FILE = "model.zip"
+NORMALIZATION_FILE = "vecnormalize.pkl"
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+
+#: Keys of a hyperparameter entry that are not constructor arguments.
+OWN_KEYS = {
+    "n_timesteps": "default number of timesteps",
+    "n_envs": "default number of parallel environments",
+    "policy": "policy name (MlpPolicy)",
+    "normalize": "true, false or VecNormalize keyword arguments",
+    "env_kwargs": "environment keyword arguments, under those of the command line",
+    "initial_action_scale": "factor on the initial weights of the action output (residuals start near zero)",
+}
+#: Constructor arguments the command sets itself.
+RESERVED = {"self", "env", "policy", "verbose", "seed", "device", "tensorboard_log", "_init_setup_model"}
+ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
+    "relu": torch.nn.ReLU,
+    "tanh": torch.nn.Tanh,
+    "elu": torch.nn.ELU,
+    "leaky_relu": torch.nn.LeakyReLU,
+}
+NOISES = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
+
+
+def algorithm(name: str) -> type[BaseAlgorithm]:
+    try:
+        return ALGORITHMS[name]
+    except KeyError:
+        raise AgentError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}") from None
+
+
+def check_env_id(env_id: str) -> None:
+    """Raises unless `env_id` is a registered fvvha_gym environment."""
+    ours = sorted(key for key, spec in gym.registry.items() if str(spec.entry_point).startswith("fvvha_gym"))
+    if env_id not in ours:
+        raise AgentError(f"unknown environment id {env_id!r}; fvvha_gym ids: {', '.join(ours)}")
+
+
+def load_hyperparams(
+    algo: str, env_id: str, path: Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The entry for `env_id` (or ``default``) of `algo`'s hyperparameter file,
+    updated by `overrides`, validated."""
+    cls = algorithm(algo)
+    path = path or HYPERPARAMS_DIR / f"{algo}.yml"
+    try:
+        table = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        raise AgentError(f"{path}: malformed YAML{where}: {getattr(error, 'problem', error)}") from None
+    if not isinstance(table, Mapping):
+        raise AgentError(f"{path}: expected a mapping of environment ids to hyperparameters")
+    entry = table.get(env_id, table.get("default"))
+    if entry is None:
+        raise AgentError(f"{path}: no entry for {env_id!r} and no 'default' entry")
+    if not isinstance(entry, Mapping):
+        raise AgentError(f"{path}: the entry for {env_id!r} must be a mapping")
+    entry = {**entry, **(overrides or {})}
+    allowed = (set(inspect.signature(cls.__init__).parameters) - RESERVED) | set(OWN_KEYS)
+    unknown = sorted(set(entry) - allowed)
+    if unknown:
+        raise AgentError(f"{path}: unknown hyperparameter(s) {', '.join(unknown)} for {algo}")
+    return dict(entry)
+
+
+def constructor_kwargs(hyperparams: Mapping[str, Any], action_dim: int) -> dict[str, Any]:
+    """Hyperparameters -> keyword arguments of the algorithm's constructor."""
+    kwargs = {key: value for key, value in hyperparams.items() if key not in OWN_KEYS}
+    policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
+    if "activation_fn" in policy_kwargs:
+        name = policy_kwargs["activation_fn"]
+        if name not in ACTIVATIONS:
+            raise AgentError(f"policy_kwargs.activation_fn must be one of {', '.join(ACTIVATIONS)}, got {name!r}")
+        policy_kwargs["activation_fn"] = ACTIVATIONS[name]
+    if policy_kwargs:
+        kwargs["policy_kwargs"] = policy_kwargs
+    if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    if "action_noise" in kwargs:
+        noise = kwargs["action_noise"]
+        if not isinstance(noise, Mapping) or noise.get("type") not in NOISES or set(noise) != {"type", "sigma"}:
+            raise AgentError(f"action_noise must be {{type: {' | '.join(NOISES)}, sigma: number}}, got {noise!r}")
+        kwargs["action_noise"] = NOISES[noise["type"]](
+            mean=np.zeros(action_dim), sigma=float(noise["sigma"]) * np.ones(action_dim)
+        )
+    return kwargs
+
+
+def normalization_kwargs(hyperparams: Mapping[str, Any]) -> dict[str, Any] | None:
+    setting = hyperparams.get("normalize", False)
+    if setting is False:
+        return None
+    if setting is True:
+        return {}
+    if not isinstance(setting, Mapping):
+        raise AgentError(f"normalize must be true, false or a mapping, got {setting!r}")
+    allowed = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"}
+    unknown = sorted(set(setting) - allowed)
+    if unknown:
+        raise AgentError(f"normalize: unknown VecNormalize argument(s) {', '.join(unknown)}")
+    return dict(setting)
+
+
+@dataclass
+class RunRecord:
+    """Everything needed to rebuild and reload a training run (``run.json``)."""
+
+    algo: str
+    env_id: str
+    env_kwargs: dict[str, Any]
+    hyperparams: dict[str, Any]
+    seed: int
+    n_envs: int
+    timesteps: int
+    num_threads: int | None = None
+    status: str = "running"
+    num_timesteps: int = 0
+    wall_seconds: float = 0.0
+    command: list[str] = field(default_factory=list)
+    versions: dict[str, str] = field(default_factory=dict)
+
+    def save(self, folder: Path) -> None:
+        self.versions = {
+            "python": platform.python_version(),
+            "fvvha_gym": getattr(fvvha_gym, "__version__", "unknown"),
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "gymnasium": gym.__version__,
+        }
+        (folder / RUN_FILE).write_text(json.dumps(asdict(self), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, folder: Path) -> RunRecord:
+        path = folder / RUN_FILE
+        if not path.is_file():
+            raise AgentError(f"{path}: no run record (is {folder} a training output folder?)")
+        try:
+            return cls(**json.loads(path.read_text()))
+        except (json.JSONDecodeError, TypeError) as error:
+            raise AgentError(f"{path}: not a valid run record: {error}") from None
+
+
+def make_env(
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    n_envs: int,
+    seed: int,
+    num_threads: int | None = None,
+) -> VecEnv:
+    """The Rust batch of `n_envs` copies behind SB3's episode statistics."""
+    check_env_id(env_id)
+    try:
+        venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, num_threads=num_threads, env_kwargs=dict(env_kwargs))
+    except (TypeError, ValueError) as error:
+        raise AgentError(f"environment arguments {dict(env_kwargs)}: {error}") from None
+    return VecMonitor(venv)
+
+
+def parse_pairs(option: str, pairs: list[str]) -> dict[str, Any]:
+    """``key=value`` pairs; a value is read as JSON where it parses (numbers,
+    lists, mappings, true/false/null), else as a string."""
+    kwargs: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise AgentError(f"{option}: expected key=value, got {pair!r}")
+        try:
+            kwargs[key] = json.loads(text)
+        except json.JSONDecodeError:
+            kwargs[key] = text
+    return kwargs
+
+
+def companion(model_path: Path, kind: str) -> Path:
+    """The normalization statistics or replay buffer saved with a model: beside
+    ``model.zip`` as ``vecnormalize.pkl``, or with a checkpoint
+    ``<prefix>_<steps>_steps.zip`` as ``<prefix>_<kind>_<steps>_steps.pkl``."""
+    name = model_path.stem
+    prefix, sep, steps = name.rpartition("_steps")[0].rpartition("_")
+    if sep and steps.isdigit() and name.endswith("_steps"):
+        return model_path.with_name(f"{prefix}_{kind}_{steps}_steps.pkl")
+    return model_path.with_name(NORMALIZATION_FILE if kind == "vecnormalize" else REPLAY_BUFFER_FILE)
+
+
+def run_folder_of(model_path: Path) -> Path:
+    """The training output folder of a model file (its folder or one above)."""
+    for folder in (model_path.parent, model_path.parent.parent):
+        if (folder / RUN_FILE).is_file():
+            return folder
+    raise AgentError(f"{model_path}: no {RUN_FILE} in its folder or the one above")
+
+
+def model_path_of(path: Path) -> Path:
+    """A model file, or a run folder -> its ``model.zip``."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / MODEL_FILE
+    if not path.is_file():
+        raise AgentError(f"{path}: no such model file")
+    return path
+
+
+@dataclass
+class LoadedAgent:
+    """A saved agent with its run record and observation normalization."""
+
+    model: BaseAlgorithm
+    record: RunRecord
+    normalization: VecNormalize | None
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions for a batch of raw observations."""
+        if self.normalization is not None:
+            obs = self.normalization.normalize_obs(obs)
+        actions, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(actions, dtype=np.float64)
+
+
+def load_agent(path: Path) -> LoadedAgent:
+    """A model file or run folder, with what was saved beside it, for acting."""
+    model_file = model_path_of(path)
+    record = RunRecord.load(run_folder_of(model_file))
+    cls = algorithm(record.algo)
+    try:
+        model = cls.load(model_file, device="cpu")
+    except (ValueError, KeyError, OSError) as error:
+        raise AgentError(f"{model_file}: cannot load a {record.algo} model: {error}") from None
+    stats = companion(model_file, "vecnormalize")
+    normalization = None
+    if normalization_kwargs(record.hyperparams) is not None:
+        if not stats.is_file():
+            raise AgentError(f"{stats}: normalization statistics of {model_file} are missing")
+        normalization = VecNormalize.load(str(stats), _spaces_env(record))
+        normalization.training = False
+    return LoadedAgent(model, record, normalization)
+
+
+def _spaces_env(record: RunRecord) -> VecEnv:
+    """A one-copy environment of the run's spaces (normalization statistics need one)."""
+    return make_env(record.env_id, record.env_kwargs, 1, record.seed, num_threads=1)

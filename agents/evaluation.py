@@ -1,0 +1,293 @@
+"""One evaluation loop for analytic and learned controllers: the same
+scenarios, plants and seeds for every controller, per-episode metrics, and
+their summary with 95 % confidence intervals.
+
+Evaluation sets (all with the sensor noise of :data:`SENSOR_NOISE`):
+
+- ``paper``: the paper's cases 1-4 on the nominal plant (case 1 at 12, 10,
+  8 and 5 mm, case 2, case 3 = transient lift, case 4 = transient speed);
+- ``random``: the random scenario (120-1200 r/min, 5-12 mm, 220-300 deg CA)
+  on the nominal plant;
+- ``randomized-plants``: the random scenario on true plants drawn from
+  :data:`HELD_OUT_RANDOMIZATION`, ranges 1.5 times as wide as the training
+  ones (``fvvha_gym.DEFAULT_RANDOMIZATION``), so part of the plants lie outside
+  what any agent trained on the registered ids has seen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import fvvha_gym
+from fvvha_gym import DEFAULT_RANDOMIZATION
+from fvvha_gym.vector import ValveLiftVectorEnv
+
+from .config import LoadedAgent
+
+EVALUATION_SETS = ("paper", "random", "randomized-plants")
+ANALYTIC = ("bif", "nobif", "pid")
+#: Sensor noise of every evaluation set: the mismatch table's (README): lift
+#: 5 um, pressures 5 kPa, spool 0.01 units (standard deviations).
+SENSOR_NOISE = {"lift": 5e-6, "p_b": 5e3, "p_c": 5e3, "p_d": 5e3, "spool": 0.01}
+#: Held-out true-plant factor ranges: the training ranges widened 1.5x about 1.
+HELD_OUT_RANDOMIZATION = {
+    name: (1.0 - 1.5 * (1.0 - low), 1.0 + 1.5 * (high - 1.0)) for name, (low, high) in DEFAULT_RANDOMIZATION.items()
+}
+#: Engine cycles of a steady or random episode; the first one settles the
+#: delay measurement (eqs. 18-20) and is not scored.
+STEADY_CYCLES = 3
+#: Seeds of the evaluation, apart from those of training (0 + i) and of the
+#: training runs' periodic evaluation (1 000 000 + i).
+SEED_BASE = 2_000_000
+#: Keys of an agent's environment arguments that an evaluation set replaces.
+SET_KEYS = ("scenario", "engine_speed", "lift", "cycles", "randomize", "sensor_noise", "max_lift_error")
+#: Bootstrap resamples of the confidence intervals.
+BOOTSTRAP = 10_000
+
+
+@dataclass(frozen=True)
+class Group:
+    """Episodes of one scenario in one evaluation set: one batch, one seed each."""
+
+    evaluation_set: str
+    name: str
+    kwargs: dict[str, Any]
+    seeds: tuple[int, ...]
+
+
+def groups(evaluation_set: str, episodes: int, paper_seeds: int) -> list[Group]:
+    """The episode groups of an evaluation set."""
+    noisy = {"sensor_noise": SENSOR_NOISE}
+    if evaluation_set == "paper":
+        seeds = tuple(SEED_BASE + i for i in range(paper_seeds))
+        cases = [(f"case1-{lift}mm", {"engine_speed": 1200.0, "lift": float(lift), "cycles": STEADY_CYCLES}) for lift in (12, 10, 8, 5)]
+        cases += [
+            ("case2", {"engine_speed": 120.0, "lift": 12.0, "cycles": STEADY_CYCLES}),
+            ("case3", {"scenario": "transient-lift"}),
+            ("case4", {"scenario": "transient-speed"}),
+        ]
+        return [Group("paper", name, {**kwargs, **noisy}, seeds) for name, kwargs in cases]
+    seeds = tuple(SEED_BASE + 10_000 + i for i in range(episodes))
+    if evaluation_set == "random":
+        return [Group("random", "random", {"scenario": "random", "cycles": STEADY_CYCLES, **noisy}, seeds)]
+    if evaluation_set == "randomized-plants":
+        kwargs = {"scenario": "random", "cycles": STEADY_CYCLES, "randomize": HELD_OUT_RANDOMIZATION, **noisy}
+        return [Group("randomized-plants", "randomized-plants", kwargs, seeds)]
+    raise ValueError(f"unknown evaluation set {evaluation_set!r}")
+
+
+@dataclass
+class Controller:
+    """What is evaluated: environment arguments (action mode, baseline, ...) and
+    a policy from a batch of observations to a batch of actions."""
+
+    name: str
+    kwargs: dict[str, Any]
+    act: Callable[[np.ndarray], np.ndarray]
+
+    @classmethod
+    def analytic(cls, baseline: str) -> Controller:
+        """The baseline alone: a zero residual is exactly the baseline's command."""
+        return cls(baseline, {"action_mode": "residual", "baseline": baseline}, lambda obs: np.zeros((len(obs), 1)))
+
+    @classmethod
+    def learned(cls, name: str, agent: LoadedAgent) -> Controller:
+        registered = gym.spec(agent.record.env_id).kwargs
+        kwargs = {k: v for k, v in {**registered, **agent.record.env_kwargs}.items() if k not in SET_KEYS}
+        return cls(name, kwargs, agent.act)
+
+
+@dataclass
+class Trace:
+    """One episode's trajectory, one sample per agent step (SI, valve units)."""
+
+    time: list[float] = field(default_factory=list)
+    reference: list[float] = field(default_factory=list)
+    lift: list[float] = field(default_factory=list)
+    command: list[float] = field(default_factory=list)
+    spool: list[float] = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {key: np.asarray(value) for key, value in self.__dict__.items()}
+
+
+@dataclass
+class EpisodeResult:
+    """Scores of one episode over its scored cycles (SI, mm for errors)."""
+
+    max_abs_error_mm: float
+    rms_error_mm: float
+    seating_velocity_m_s: float
+    delay_deg: float
+    valve_effort: float
+    failed: bool
+    termination: str | None
+
+
+def score(cycles: list[dict[str, float]], failed: bool, termination: str | None) -> EpisodeResult:
+    """Per-episode scores from the per-cycle metrics, the first cycle left out;
+    RMS values are time-weighted (a cycle lasts 120/rpm s)."""
+    scored = cycles[1:]
+    if not scored:
+        nan = float("nan")
+        return EpisodeResult(nan, nan, nan, nan, nan, failed, termination)
+    weights = np.array([120.0 / c["rpm"] for c in scored])
+    weights /= weights.sum()
+    column = lambda key: np.array([c[key] for c in scored])  # noqa: E731
+    delays = column("delay_deg")
+    return EpisodeResult(
+        max_abs_error_mm=float(column("max_abs_error").max() * 1e3),
+        rms_error_mm=float(np.sqrt(weights @ column("rms_error") ** 2) * 1e3),
+        seating_velocity_m_s=float(column("seating_velocity").max()),
+        delay_deg=float(np.nanmean(delays)) if np.isfinite(delays).any() else float("nan"),
+        valve_effort=float(np.sqrt(weights @ column("command_rms") ** 2)),
+        failed=failed,
+        termination=termination,
+    )
+
+
+def run_group(controller: Controller, group: Group, trace: bool = False) -> tuple[list[EpisodeResult], Trace | None]:
+    """Runs every episode of `group` once (one batch, one seed per copy) and
+    scores it; with `trace`, also records the first episode's trajectory."""
+    kwargs = {**controller.kwargs, **group.kwargs}
+    steps = fvvha_gym.episode_steps(**kwargs)
+    env = ValveLiftVectorEnv(num_envs=len(group.seeds), max_episode_steps=steps, **kwargs)
+    decimation = int(kwargs.get("decimation", 10))
+    period = 1.0 / fvvha_gym.default_params()["sample_rate"]
+    obs, _ = env.reset(seed=list(group.seeds))
+    n = env.num_envs
+    cycles: list[list[dict[str, float]]] = [[] for _ in range(n)]
+    active = np.ones(n, dtype=bool)
+    termination: list[str | None] = [None] * n
+    recorded = Trace() if trace else None
+    step = 0
+    while active.any():
+        actions = controller.act(obs)
+        if not np.all(np.isfinite(actions)):
+            raise RuntimeError(f"{controller.name} produced non-finite actions")
+        obs, _, terminated, truncated, info = env.step(actions)
+        step += 1
+        if recorded is not None and active[0]:
+            recorded.time.append(step * decimation * period)
+            recorded.reference.append(float(info["reference"][0]))
+            recorded.lift.append(float(info["lift"][0]))
+            recorded.command.append(float(info["command"][0]))
+            recorded.spool.append(float(obs[0, 10]) * 10.0)
+        if "cycle" in info:
+            for i in np.flatnonzero(info["_cycle"] & active):
+                cycles[i].append({name: float(info["cycle"][name][i]) for name in fvvha_gym.CYCLE_METRIC_NAMES})
+        for i in np.flatnonzero(terminated & active):
+            termination[i] = str(info["termination_reason"][i])
+        active &= ~(terminated | truncated)
+    env.close()
+    results = [score(cycles[i], termination[i] is not None, termination[i]) for i in range(n)]
+    return results, recorded
+
+
+def bootstrap_mean_ci(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the mean."""
+    values = values[np.isfinite(values)]
+    if len(values) == 0:
+        return float("nan"), float("nan")
+    means = rng.choice(values, size=(BOOTSTRAP, len(values))).mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def nanmean(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if len(finite) else float("nan")
+
+
+def summarize(controller: str, evaluation_set: str, results: list[EpisodeResult], seed: int) -> dict[str, Any]:
+    """The report row of one controller on one evaluation set."""
+    column = lambda key: np.array([getattr(r, key) for r in results], dtype=float)  # noqa: E731
+    rms = column("rms_error_mm")
+    low, high = bootstrap_mean_ci(rms, np.random.default_rng(seed))
+    max_errors = column("max_abs_error_mm")
+    return {
+        "controller": controller,
+        "evaluation_set": evaluation_set,
+        "episodes": len(results),
+        "max_abs_error_mm": float(np.nanmax(max_errors)) if np.isfinite(max_errors).any() else float("nan"),
+        "rms_error_mm": nanmean(rms),
+        "rms_error_mm_ci_low": low,
+        "rms_error_mm_ci_high": high,
+        "seating_velocity_m_s": nanmean(column("seating_velocity_m_s")),
+        "delay_deg": nanmean(column("delay_deg")),
+        "valve_effort": nanmean(column("valve_effort")),
+        "failure_rate": float(np.mean([r.failed for r in results])),
+    }
+
+
+def paired_change(
+    candidate: list[EpisodeResult], reference: list[EpisodeResult], key: str, seed: int
+) -> tuple[float, float, float]:
+    """Relative change of the mean of `key` (candidate / reference - 1) over the
+    same episodes, with a 95 % paired-bootstrap interval."""
+    a = np.array([getattr(r, key) for r in candidate], dtype=float)
+    b = np.array([getattr(r, key) for r in reference], dtype=float)
+    keep = np.isfinite(a) & np.isfinite(b)
+    a, b = a[keep], b[keep]
+    if len(a) == 0 or b.mean() == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    index = rng.integers(0, len(a), size=(BOOTSTRAP, len(a)))
+    ratios = a[index].mean(axis=1) / b[index].mean(axis=1) - 1.0
+    low, high = np.percentile(ratios, [2.5, 97.5])
+    return float(a.mean() / b.mean() - 1.0), float(low), float(high)
+
+
+@dataclass
+class Evaluation:
+    """Every controller's episode results and traces, by set and group."""
+
+    results: dict[str, dict[str, list[EpisodeResult]]] = field(default_factory=dict)
+    traces: dict[str, dict[str, Trace]] = field(default_factory=dict)
+
+    def rows(self, seed: int) -> list[dict[str, Any]]:
+        return [
+            summarize(name, evaluation_set, results, seed)
+            for name, by_set in self.results.items()
+            for evaluation_set, results in by_set.items()
+        ]
+
+
+#: Groups whose first episode is recorded for the figures.
+TRACED = ("case1-12mm", "case3", "randomized-plants")
+
+
+def evaluate(
+    controllers: list[Controller],
+    evaluation_sets: tuple[str, ...] | list[str],
+    episodes: int,
+    paper_seeds: int,
+    progress: Callable[[str], None] = lambda _: None,
+) -> Evaluation:
+    evaluation = Evaluation()
+    for controller in controllers:
+        by_set: dict[str, list[EpisodeResult]] = {}
+        for evaluation_set in evaluation_sets:
+            for group in groups(evaluation_set, episodes, paper_seeds):
+                progress(f"{controller.name}: {group.name} ({len(group.seeds)} episodes)")
+                results, trace = run_group(controller, group, trace=group.name in TRACED)
+                by_set.setdefault(evaluation_set, []).extend(results)
+                if trace is not None:
+                    evaluation.traces.setdefault(group.name, {})[controller.name] = trace
+        evaluation.results[controller.name] = by_set
+    return evaluation
+
+
+def describe_sets() -> Mapping[str, str]:
+    ranges = ", ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in HELD_OUT_RANDOMIZATION.items())
+    noise = "sensor noise: lift 5 um, pressures 5 kPa, spool 0.01 units (std)"
+    return {
+        "paper": f"paper cases 1-4 on the nominal plant (case 1 at 12/10/8/5 mm, case 2 at 120 r/min, case 3 transient lift, case 4 transient speed); {noise}",
+        "random": f"random cycles (120-1200 r/min, 5-12 mm, 220-300 deg CA), nominal plant, {STEADY_CYCLES} cycles per episode; {noise}",
+        "randomized-plants": f"random cycles on held-out true plants, factors {ranges} (training: 2/3 of each half-width); {noise}",
+    }

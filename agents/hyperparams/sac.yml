@@ -1,0 +1,35 @@
+# SAC hyperparameters per environment id (rl-zoo3 style, plain data only).
+# Own keys: n_timesteps, n_envs, policy, normalize (true/false or VecNormalize
+# arguments), env_kwargs, initial_action_scale (factor on the initial weights
+# of the action mean, so a residual starts near zero); every other key is an
+# argument of stable_baselines3.SAC.
+
+default: &default
+  n_timesteps: 200000
+  n_envs: 8
+  policy: MlpPolicy
+  normalize: {norm_obs: true, norm_reward: false}
+  initial_action_scale: 0.01
+  learning_rate: 0.0003
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.98
+  tau: 0.01
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  use_sde: true
+  use_sde_at_warmup: true
+  policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
+
+# The shipped residual agent: residual of up to 5 valve units on BIF, random
+# cycles on randomized plants.
+fvvha_gym/ValveLiftRandomized-v0:
+  <<: *default
+  env_kwargs: {residual_scale: 5.0}
+
+# The shipped gain-scheduling agent: factors 1/4 to 4 on the paper's gains.
+fvvha_gym/ValveLiftGainsRandomized-v0:
+  <<: *default
+  env_kwargs: {gain_range: 4.0}

@@ -1,0 +1,24 @@
+# TD3 hyperparameters per environment id (rl-zoo3 style, plain data only).
+# Own keys as in sac.yml; every other key is an argument of stable_baselines3.TD3.
+# action_noise: {type: normal | ornstein-uhlenbeck, sigma: number}.
+
+default: &default
+  n_timesteps: 200000
+  n_envs: 8
+  policy: MlpPolicy
+  normalize: {norm_obs: true, norm_reward: false}
+  initial_action_scale: 0.01
+  learning_rate: 0.0003
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.98
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  action_noise: {type: normal, sigma: 0.1}
+  policy_kwargs: {net_arch: [128, 128]}
+
+fvvha_gym/ValveLiftRandomized-v0:
+  <<: *default
+  env_kwargs: {residual_scale: 5.0}

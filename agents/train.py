@@ -1,0 +1,302 @@
+"""Trains a stable-baselines3 agent on an fvvha_gym environment.
+
+    python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v0 \\
+        --env-kwargs residual_scale=5 --timesteps 300000 --n-envs 8 --seed 0 --output runs/residual
+
+The output folder receives ``run.json`` (algorithm, environment id and
+arguments, hyperparameters, seed, versions, status), ``model.zip`` with
+``vecnormalize.pkl`` (normalization statistics) and, for off-policy
+algorithms, ``replay_buffer.pkl``; ``best/`` (the best model of the periodic
+evaluation on separately seeded environments), ``checkpoints/`` and
+``tensorboard/``. Ctrl-C (or SIGTERM) saves the current model and its
+companions; ``--resume <model or folder>`` continues a run to its
+``--timesteps``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import torch
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from .config import (
+    MODEL_FILE,
+    RUN_FILE,
+    NORMALIZATION_FILE,
+    REPLAY_BUFFER_FILE,
+    RunRecord,
+    algorithm,
+    check_env_id,
+    companion,
+    constructor_kwargs,
+    load_hyperparams,
+    make_env,
+    model_path_of,
+    normalization_kwargs,
+    parse_pairs,
+    run_folder_of,
+)
+from .errors import AgentError, run_command
+
+#: Seed offset of the evaluation environments, away from the training seeds.
+EVAL_SEED_OFFSET = 1_000_000
+DEFAULT_ENV = "fvvha_gym/ValveLift-v0"
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--algo", help="sac, td3 or ppo (taken from run.json with --resume)")
+    p.add_argument("--env", help=f"environment id (default {DEFAULT_ENV}; taken from run.json with --resume)")
+    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="environment arguments; values in JSON, e.g. action_mode=gains randomize='{\"m\": [0.8, 1.2]}'")
+    p.add_argument("--timesteps", type=int, help="total environment steps (default: the hyperparameter file's n_timesteps)")
+    p.add_argument("--n-envs", type=int, help="parallel environments in the Rust batch (default: the file's n_envs, else 8)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the agent and of environment i (seed + i); default %(default)s")
+    p.add_argument("--output", type=Path, help="output folder (required unless --resume)")
+    p.add_argument("--hyperparams", type=Path, help="hyperparameter file (default agents/hyperparams/<algo>.yml)")
+    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE", help="hyperparameters over the file's, values in JSON, e.g. learning_starts=100")
+    p.add_argument("--eval-freq", type=int, default=20_000, help="environment steps between evaluations (0: none); default %(default)s")
+    p.add_argument("--eval-episodes", type=int, default=4, help="episodes per evaluation; default %(default)s")
+    p.add_argument("--checkpoint-freq", type=int, default=50_000, help="environment steps between checkpoints (0: none); default %(default)s")
+    p.add_argument("--num-threads", type=int, help="threads of the Rust batch (default: every core)")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch threads; small networks gain nothing from more (default %(default)s)")
+    p.add_argument("--resume", type=Path, metavar="MODEL", help="continue from a checkpoint, a model.zip or a run folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+class SaveNormalization(BaseCallback):
+    """Saves the training environment's normalization statistics beside the best model."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+
+    def _on_step(self) -> bool:
+        normalization = self.model.get_vec_normalize_env()
+        if normalization is not None:
+            normalization.save(str(self.path))
+        return True
+
+
+def shrink_action_output(model: BaseAlgorithm, scale: float) -> None:
+    """Scales the initial weights of the layer that outputs the action (the
+    mean for stochastic policies), so that a residual starts near zero."""
+    policy = model.policy
+    heads = [getattr(policy, "action_net", None)]
+    for actor_name in ("actor", "actor_target"):
+        actor = getattr(policy, actor_name, None)
+        if actor is not None:
+            linear = [m for m in actor.mu.modules() if isinstance(m, torch.nn.Linear)]
+            heads.append(linear[-1])
+    with torch.no_grad():
+        for head in heads:
+            if isinstance(head, torch.nn.Linear):
+                head.weight.mul_(scale)
+                head.bias.mul_(scale)
+
+
+def positive(name: str, value: int | None) -> None:
+    if value is not None and value < 1:
+        raise AgentError(f"{name} must be a positive integer, got {value}")
+
+
+def save_run(model: BaseAlgorithm, folder: Path, record: RunRecord, status: str, started: float) -> None:
+    """The model and everything needed to reload or continue it."""
+    model.save(folder / MODEL_FILE)
+    normalization = model.get_vec_normalize_env()
+    if normalization is not None:
+        normalization.save(str(folder / NORMALIZATION_FILE))
+    if isinstance(model, OffPolicyAlgorithm):
+        model.save_replay_buffer(folder / REPLAY_BUFFER_FILE)
+    record.status = status
+    record.num_timesteps = int(model.num_timesteps)
+    record.wall_seconds = round(record.wall_seconds + time.monotonic() - started, 1)
+    record.save(folder)
+
+
+def new_record(args: argparse.Namespace) -> RunRecord:
+    if args.algo is None or args.output is None:
+        raise AgentError("--algo and --output are required (unless --resume)")
+    env_id = args.env or DEFAULT_ENV
+    check_env_id(env_id)
+    hyperparams = load_hyperparams(args.algo, env_id, args.hyperparams, parse_pairs("--override", args.override))
+    env_kwargs = {**(hyperparams.get("env_kwargs") or {}), **parse_pairs("--env-kwargs", args.env_kwargs)}
+    timesteps = args.timesteps if args.timesteps is not None else hyperparams.get("n_timesteps")
+    if timesteps is None:
+        raise AgentError("--timesteps is required: the hyperparameter entry has no n_timesteps")
+    n_envs = args.n_envs or hyperparams.get("n_envs", 8)
+    return RunRecord(
+        algo=args.algo,
+        env_id=env_id,
+        env_kwargs=env_kwargs,
+        hyperparams=hyperparams,
+        seed=args.seed,
+        n_envs=int(n_envs),
+        timesteps=int(timesteps),
+        num_threads=args.num_threads,
+    )
+
+
+def training_env(record: RunRecord, seed: int, normalization_file: Path | None) -> VecEnv:
+    venv = make_env(record.env_id, record.env_kwargs, record.n_envs, seed, record.num_threads)
+    settings = normalization_kwargs(record.hyperparams)
+    if settings is None:
+        return venv
+    if normalization_file is not None:
+        if not normalization_file.is_file():
+            raise AgentError(f"{normalization_file}: the normalization statistics to resume with are missing")
+        loaded = VecNormalize.load(str(normalization_file), venv)
+        loaded.training = True
+        return loaded
+    return VecNormalize(venv, **settings)
+
+
+def eval_env(record: RunRecord, episodes: int) -> VecEnv:
+    venv = make_env(record.env_id, record.env_kwargs, min(episodes, 8), record.seed + EVAL_SEED_OFFSET, 1)
+    settings = normalization_kwargs(record.hyperparams)
+    if settings is None:
+        return venv
+    # Statistics are synchronized from the training env before every evaluation.
+    return VecNormalize(venv, training=False, norm_reward=False, **{k: v for k, v in settings.items() if k not in ("training", "norm_reward")})
+
+
+@dataclass
+class Outcome:
+    """A finished or interrupted training run."""
+
+    model: BaseAlgorithm
+    output: Path
+    record: RunRecord
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    outcome = train(argv)
+    record = outcome.record
+    if record.status == "interrupted":
+        print(f"interrupted at step {record.num_timesteps}; saved {outcome.output / MODEL_FILE}; continue with --resume {outcome.output}", file=sys.stderr)
+        return 130
+    print(f"trained {record.algo} on {record.env_id} for {record.num_timesteps} steps in {record.wall_seconds:.0f} s; saved {outcome.output / MODEL_FILE}")
+    return 0
+
+
+def train(argv: Sequence[str] | None = None) -> Outcome:
+    """Trains (or resumes) as the command line `argv` says; saves on the way out."""
+    args = parser().parse_args(argv)
+    for name in ("timesteps", "n_envs", "eval_episodes", "torch_threads", "num_threads"):
+        positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    if args.eval_freq < 0 or args.checkpoint_freq < 0:
+        raise AgentError("--eval-freq and --checkpoint-freq must be >= 0")
+    torch.set_num_threads(args.torch_threads)
+
+    if args.resume is not None:
+        model_file = model_path_of(args.resume)
+        output = run_folder_of(model_file)
+        record = RunRecord.load(output)
+        for name, given, saved in (("--algo", args.algo, record.algo), ("--env", args.env, record.env_id)):
+            if given is not None and given != saved:
+                raise AgentError(f"{name} {given!r} differs from the resumed run's {saved!r}")
+        if args.timesteps is not None:
+            record.timesteps = args.timesteps
+        # The resumed run continues with fresh episodes, reproducibly.
+        cls = algorithm(record.algo)
+        probe = cls.load(model_file, device="cpu")
+        env_seed = record.seed + int(probe.num_timesteps)
+        del probe
+        venv = training_env(record, env_seed, companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None)
+        model = cls.load(model_file, env=venv, device="cpu", tensorboard_log=str(output / "tensorboard"))
+        buffer = companion(model_file, "replay_buffer")
+        if isinstance(model, OffPolicyAlgorithm):
+            if not buffer.is_file():
+                raise AgentError(f"{buffer}: the replay buffer to resume with is missing")
+            model.load_replay_buffer(buffer)
+        if model.num_timesteps >= record.timesteps:
+            raise AgentError(f"{model_file} is at {model.num_timesteps} steps, not below --timesteps {record.timesteps}")
+    else:
+        record = new_record(args)
+        output = args.output
+        if (output / RUN_FILE).exists():
+            raise AgentError(f"{output} already holds a run; use --resume {output} or another --output")
+        output.mkdir(parents=True, exist_ok=True)
+        cls = algorithm(record.algo)
+        venv = training_env(record, record.seed, None)
+        try:
+            model = cls(
+                record.hyperparams.get("policy", "MlpPolicy"),
+                venv,
+                seed=record.seed,
+                device="cpu",
+                verbose=0,
+                tensorboard_log=str(output / "tensorboard"),
+                **constructor_kwargs(record.hyperparams, venv.action_space.shape[0]),
+            )
+        except (TypeError, ValueError) as error:
+            raise AgentError(f"hyperparameters of {record.algo} for {record.env_id}: {error}") from None
+        scale = record.hyperparams.get("initial_action_scale")
+        if scale is not None:
+            shrink_action_output(model, float(scale))
+    record.command = list(argv if argv is not None else sys.argv[1:])
+    record.save(output)
+
+    callbacks: list[BaseCallback] = []
+    per_env = lambda steps: max(1, steps // record.n_envs)  # noqa: E731 - callback frequencies count vector steps
+    if args.checkpoint_freq:
+        callbacks.append(
+            CheckpointCallback(
+                per_env(args.checkpoint_freq),
+                str(output / "checkpoints"),
+                name_prefix="model",
+                save_replay_buffer=isinstance(model, OffPolicyAlgorithm),
+                save_vecnormalize=True,
+            )
+        )
+    if args.eval_freq:
+        best = output / "best"
+        callbacks.append(
+            EvalCallback(
+                eval_env(record, args.eval_episodes),
+                callback_on_new_best=SaveNormalization(best / NORMALIZATION_FILE),
+                n_eval_episodes=args.eval_episodes,
+                eval_freq=per_env(args.eval_freq),
+                log_path=str(best),
+                best_model_save_path=str(best),
+                verbose=0,
+            )
+        )
+
+    started = time.monotonic()
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        model.learn(
+            record.timesteps - model.num_timesteps,
+            callback=CallbackList(callbacks),
+            tb_log_name=record.algo,
+            reset_num_timesteps=False,
+            progress_bar=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        save_run(model, output, record, "interrupted", started)
+        return Outcome(model, output, record)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    save_run(model, output, record, "finished", started)
+    return Outcome(model, output, record)
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> Any:
+    raise KeyboardInterrupt
+
+
+if __name__ == "__main__":
+    sys.exit(run_command(main))

@@ -1,0 +1,203 @@
+"""The training and evaluation commands of ``agents/``: smoke training of every
+algorithm, reload, resume, interruption, report format, bad input."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import evaluation, report
+from agents.config import companion, load_agent
+from agents.evaluation import Controller, EpisodeResult, Group, run_group, score
+from agents.train import train
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = "fvvha_gym/ValveLift-v0"
+#: One 1200 r/min cycle at 25 ticks per step: 200-step episodes.
+SHORT_ENV = ["--env-kwargs", "cycles=1", "decimation=25"]
+#: Hyperparameters small enough that a few hundred steps include updates.
+SMALL = {
+    "sac": ["learning_starts=50", "batch_size=32", "buffer_size=2000"],
+    "td3": ["learning_starts=50", "batch_size=32", "buffer_size=2000"],
+    "ppo": ["n_steps=64", "batch_size=64", "n_epochs=2"],
+}
+
+
+def command(module: str, *args: str, check: bool = True, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    result = subprocess.run(
+        [sys.executable, "-m", f"agents.{module}", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    if check:
+        assert result.returncode == 0, result.stderr
+    return result
+
+
+def train_args(algo: str, output: Path, timesteps: int = 300, *extra: str) -> list[str]:
+    return [
+        "--algo", algo, "--env", ENV, *SHORT_ENV, "--timesteps", str(timesteps), "--n-envs", "2",
+        "--output", str(output), "--eval-freq", "200", "--eval-episodes", "1", "--checkpoint-freq", "100",
+        "--no-progress", "--override", *SMALL[algo], *extra,
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+def test_each_algorithm_trains_a_few_hundred_steps_and_is_evaluated(tmp_path: Path, algo: str) -> None:
+    run = tmp_path / "run"
+    command("train", *train_args(algo, run))
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "finished" and record["num_timesteps"] >= 300
+    assert record["algo"] == algo and record["env_kwargs"] == {"cycles": 1, "decimation": 25}
+    for name in ("model.zip", "vecnormalize.pkl", "best/best_model.zip", "best/vecnormalize.pkl"):
+        assert (run / name).is_file(), name
+    assert list((run / "checkpoints").glob("model_*_steps.zip"))
+    assert list((run / "tensorboard").rglob("events.out.tfevents.*"))
+    out = tmp_path / "report"
+    result = command("evaluate", "--agent", f"{algo}={run}", "--controllers", "bif", "--sets", "random", "--episodes", "2", "--output", str(out), "--no-figures")
+    rows = json.loads((out / "report.json").read_text())
+    assert [(r["controller"], r["evaluation_set"]) for r in rows] == [("bif", "random"), (algo, "random")]
+    assert all(list(r) == list(report.ROW_KEYS) for r in rows)
+    assert all(r["episodes"] == 2 and r["rms_error_mm"] > 0 for r in rows)
+    assert str(out / "report.md") in result.stdout
+
+
+def test_a_saved_agent_reloads_and_gives_the_same_actions(tmp_path: Path) -> None:
+    outcome = train(train_args("sac", tmp_path / "run", 300))
+    obs = np.random.default_rng(0).uniform(-2, 2, size=(16, outcome.model.observation_space.shape[0])).astype(np.float32)
+    normalization = outcome.model.get_vec_normalize_env()
+    assert normalization is not None
+    expected, _ = outcome.model.predict(normalization.normalize_obs(obs), deterministic=True)
+    loaded = load_agent(tmp_path / "run")
+    np.testing.assert_array_equal(loaded.act(obs), expected.astype(np.float64))
+    assert not np.all(expected == 0)
+
+
+def test_resume_continues_the_step_count_and_the_replay_buffer(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    first = train(train_args("sac", run, 200))
+    assert first.record.num_timesteps == 200
+    checkpoint = run / "checkpoints" / "model_100_steps.zip"
+    assert companion(checkpoint, "replay_buffer").is_file() and companion(checkpoint, "vecnormalize").is_file()
+    resumed = train(["--resume", str(checkpoint), "--timesteps", "300", "--no-progress", "--eval-freq", "0", "--checkpoint-freq", "100"])
+    assert resumed.output == run
+    assert resumed.model.num_timesteps == 300
+    # SB3's checkpoint runs before the step's transition is stored: 49 vector steps saved, 100 more.
+    assert resumed.model.replay_buffer.size() == 49 + 100
+    assert json.loads((run / "run.json").read_text())["num_timesteps"] == 300
+    assert (run / "checkpoints" / "model_300_steps.zip").is_file()
+    result = command("train", "--resume", str(run), "--timesteps", "300", "--no-progress", check=False)
+    assert result.returncode == 2 and "not below --timesteps 300" in result.stderr
+
+
+def test_ctrl_c_saves_the_current_model(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "agents.train", *train_args("sac", run, 1_000_000)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not list((run / "checkpoints").glob("model_*_steps.zip")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "continue with --resume" in stderr
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "interrupted" and 100 <= record["num_timesteps"] < 1_000_000
+    assert (run / "model.zip").is_file() and (run / "replay_buffer.pkl").is_file()
+    assert load_agent(run).model.num_timesteps == record["num_timesteps"]
+
+
+@pytest.mark.parametrize(
+    ("module", "args", "message"),
+    [
+        ("train", ["--algo", "a2c", "--output", "{tmp}/x"], "unknown algorithm 'a2c'"),
+        ("train", ["--algo", "sac", "--env", "fvvha_gym/NoSuchEnv-v0", "--output", "{tmp}/x"], "unknown environment id 'fvvha_gym/NoSuchEnv-v0'"),
+        ("train", ["--algo", "sac", "--hyperparams", "{tmp}/bad.yml", "--output", "{tmp}/x"], "malformed YAML"),
+        ("train", ["--algo", "sac", "--hyperparams", "{tmp}/missing.yml", "--output", "{tmp}/x"], "missing.yml"),
+        ("train", ["--algo", "sac", "--override", "no_such_key=1", "--output", "{tmp}/x"], "no_such_key"),
+        ("train", ["--algo", "sac", "--env-kwargs", "action_mode=wobble", "--output", "{tmp}/x"], "action_mode"),
+        ("train", ["--resume", "{tmp}/none.zip"], "none.zip: no such model file"),
+        ("evaluate", ["--agent", "a={tmp}/none.zip", "--output", "{tmp}/r"], "none.zip: no such model file"),
+        ("evaluate", ["--controllers", "lqr", "--output", "{tmp}/r"], "unknown controller 'lqr'"),
+        ("evaluate", ["--sets", "moon", "--output", "{tmp}/r"], "unknown evaluation set 'moon'"),
+    ],
+)
+def test_bad_input_exits_non_zero_with_one_line(tmp_path: Path, module: str, args: list[str], message: str) -> None:
+    (tmp_path / "bad.yml").write_text("default:\n  learning_rate: [0.1\n  gamma: 0.9\n")
+    result = command(module, *[a.replace("{tmp}", str(tmp_path)) for a in args], check=False, timeout=60)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], result.stderr
+    assert not (tmp_path / "x" / "model.zip").exists()
+
+
+def test_analytic_controllers_share_the_learned_loop_and_the_baseline_is_reproduced() -> None:
+    group = Group("random", "random", {"scenario": "random", "cycles": 2, "sensor_noise": evaluation.SENSOR_NOISE}, (5, 6))
+    first, _ = run_group(Controller.analytic("bif"), group)
+    again, _ = run_group(Controller.analytic("bif"), group)
+    assert first == again
+    # A "learned" controller that always acts 0 on the residual env is BIF exactly.
+    zero = Controller("zero", {"residual_scale": 5.0}, lambda obs: np.zeros((len(obs), 1)))
+    assert run_group(zero, group)[0] == first
+    pid, _ = run_group(Controller.analytic("pid"), group)
+    assert all(p.rms_error_mm > 10 * b.rms_error_mm for p, b in zip(pid, first))
+
+
+def test_episode_scores_skip_the_first_cycle_and_weight_by_duration() -> None:
+    def cycle(rpm: float, rms: float) -> dict[str, float]:
+        return {"rpm": rpm, "rms_error": rms, "max_abs_error": 2 * rms, "seating_velocity": rms * 100, "delay_deg": 1.0, "command_rms": 5.0}
+
+    result = score([cycle(1200, 1.0), cycle(1200, 1e-3), cycle(120, 2e-3)], False, None)
+    weights = np.array([0.1, 1.0]) / 1.1
+    assert result.rms_error_mm == pytest.approx(np.sqrt(weights @ np.array([1e-3, 2e-3]) ** 2) * 1e3)
+    assert result.max_abs_error_mm == pytest.approx(4.0)
+    assert result.seating_velocity_m_s == pytest.approx(0.2)
+    assert np.isnan(score([cycle(1200, 1.0)], True, "lift_error").rms_error_mm)
+
+
+def test_report_rows_intervals_and_paired_changes() -> None:
+    rng = np.random.default_rng(1)
+    results = [EpisodeResult(1.0, float(v), 0.1, 0.0, 5.0, False, None) for v in rng.uniform(0.5, 1.5, 40)]
+    row = evaluation.summarize("bif", "random", results, seed=0)
+    assert list(row) == list(report.ROW_KEYS)
+    assert row["rms_error_mm_ci_low"] < row["rms_error_mm"] < row["rms_error_mm_ci_high"]
+    halved = [EpisodeResult(1.0, r.rms_error_mm / 2, 0.1, 0.0, 5.0, False, None) for r in results]
+    change, low, high = evaluation.paired_change(halved, results, "rms_error_mm", seed=0)
+    assert change == pytest.approx(-0.5) and low == pytest.approx(-0.5) and high == pytest.approx(-0.5)
+    assert evaluation.paired_change(results, results, "rms_error_mm", seed=0) == (0.0, 0.0, 0.0)
+
+
+def test_held_out_plants_reach_beyond_the_training_ranges() -> None:
+    from fvvha_gym import DEFAULT_RANDOMIZATION
+
+    for name, (low, high) in DEFAULT_RANDOMIZATION.items():
+        held_low, held_high = evaluation.HELD_OUT_RANDOMIZATION[name]
+        assert held_low < low < high < held_high
+        assert (1 - held_low) == pytest.approx(1.5 * (1 - low))
+
+
+def test_the_shipped_report_has_the_issue_keys_and_every_set() -> None:
+    rows = json.loads((ROOT / "agents" / "results" / "report.json").read_text())
+    assert all(list(r) == list(report.ROW_KEYS) for r in rows)
+    controllers = {r["controller"] for r in rows}
+    assert {"bif", "nobif", "pid", "residual", "gains"} <= controllers
+    assert {(c, s) for c in controllers for s in evaluation.EVALUATION_SETS} == {(r["controller"], r["evaluation_set"]) for r in rows}
+
+
+@pytest.mark.parametrize("name", ["residual", "gains"])
+def test_the_shipped_agents_load_and_act(name: str) -> None:
+    agent = load_agent(ROOT / "agents" / "results" / name)
+    obs = np.zeros((3, agent.model.observation_space.shape[0]), dtype=np.float32)
+    actions = agent.act(obs)
+    assert actions.shape == (3, agent.model.action_space.shape[0]) and np.all(np.abs(actions) <= 1)
