@@ -1,10 +1,23 @@
-# Entry points; the README's commands are `make setup`, `make run` and `make test`.
+# Entry points; the README's two commands are `make demo` and `make test`.
 CARGO ?= cargo
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup run test test-rust test-python bench bench-python lint tables
+.PHONY: setup run demo report test test-rust test-python bench bench-python lint tables
+
+# The main job: the paper cases, a short training of a residual agent, and the
+# report of learned (that agent and the shipped ones) versus backstepping.
+DEMO ?= runs/demo
+demo: setup run
+	rm -rf $(DEMO)
+	$(PY) -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v0 --timesteps 100000 --seed 0 --output $(DEMO)/residual
+	$(PY) -m agents.evaluate --agent demo-residual=$(DEMO)/residual --agent residual=agents/results/residual \
+		--agent gains=agents/results/gains --episodes 10 --paper-seeds 1 --output $(DEMO)/report
+
+# Regenerates agents/results/report.{json,md} and its figures from the shipped agents.
+report: setup
+	$(PY) -m agents.evaluate --agent residual=agents/results/residual --agent gains=agents/results/gains --output agents/results
 
 # The paper's cases (section 5) with BIF, noBIF and PID, as a table.
 run:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import inspect
 import json
 import platform
+import zipfile
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -238,6 +239,14 @@ def model_path_of(path: Path) -> Path:
     return path
 
 
+def load_model(algo: str, model_file: Path, **kwargs: Any) -> BaseAlgorithm:
+    """A saved model of algorithm `algo`, with a clear error if it is not one."""
+    try:
+        return algorithm(algo).load(model_file, device="cpu", **kwargs)
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
+        raise AgentError(f"{model_file}: cannot load a {algo} model: {error}") from None
+
+
 @dataclass
 class LoadedAgent:
     """A saved agent with its run record and observation normalization."""
@@ -249,7 +258,7 @@ class LoadedAgent:
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic actions for a batch of raw observations."""
         if self.normalization is not None:
-            obs = self.normalization.normalize_obs(obs)
+            obs = np.asarray(self.normalization.normalize_obs(obs))
         actions, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(actions, dtype=np.float64)
 
@@ -258,11 +267,7 @@ def load_agent(path: Path) -> LoadedAgent:
     """A model file or run folder, with what was saved beside it, for acting."""
     model_file = model_path_of(path)
     record = RunRecord.load(run_folder_of(model_file))
-    cls = algorithm(record.algo)
-    try:
-        model = cls.load(model_file, device="cpu")
-    except (ValueError, KeyError, OSError) as error:
-        raise AgentError(f"{model_file}: cannot load a {record.algo} model: {error}") from None
+    model = load_model(record.algo, model_file)
     stats = companion(model_file, "vecnormalize")
     normalization = None
     if normalization_kwargs(record.hyperparams) is not None:

@@ -25,6 +25,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import numpy as np
 import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
@@ -42,6 +43,7 @@ from .config import (
     companion,
     constructor_kwargs,
     load_hyperparams,
+    load_model,
     make_env,
     model_path_of,
     normalization_kwargs,
@@ -210,12 +212,10 @@ def train(argv: Sequence[str] | None = None) -> Outcome:
         if args.timesteps is not None:
             record.timesteps = args.timesteps
         # The resumed run continues with fresh episodes, reproducibly.
-        cls = algorithm(record.algo)
-        probe = cls.load(model_file, device="cpu")
-        env_seed = record.seed + int(probe.num_timesteps)
-        del probe
-        venv = training_env(record, env_seed, companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None)
-        model = cls.load(model_file, env=venv, device="cpu", tensorboard_log=str(output / "tensorboard"))
+        env_seed = record.seed + int(load_model(record.algo, model_file).num_timesteps)
+        statistics = companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None
+        venv = training_env(record, env_seed, statistics)
+        model = load_model(record.algo, model_file, env=venv, tensorboard_log=str(output / "tensorboard"))
         buffer = companion(model_file, "replay_buffer")
         if isinstance(model, OffPolicyAlgorithm):
             if not buffer.is_file():
@@ -239,7 +239,7 @@ def train(argv: Sequence[str] | None = None) -> Outcome:
                 device="cpu",
                 verbose=0,
                 tensorboard_log=str(output / "tensorboard"),
-                **constructor_kwargs(record.hyperparams, venv.action_space.shape[0]),
+                **constructor_kwargs(record.hyperparams, int(np.prod(venv.action_space.shape or (1,)))),
             )
         except (TypeError, ValueError) as error:
             raise AgentError(f"hyperparameters of {record.algo} for {record.env_id}: {error}") from None
@@ -276,7 +276,8 @@ def train(argv: Sequence[str] | None = None) -> Outcome:
         )
 
     started = time.monotonic()
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    # Both signals save the run, even where SIGINT came in ignored (a background job).
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         model.learn(
             record.timesteps - model.num_timesteps,
@@ -288,8 +289,12 @@ def train(argv: Sequence[str] | None = None) -> Outcome:
     except KeyboardInterrupt:
         save_run(model, output, record, "interrupted", started)
         return Outcome(model, output, record)
+    except Exception as error:
+        save_run(model, output, record, f"failed: {type(error).__name__}: {error}", started)
+        raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     save_run(model, output, record, "finished", started)
     return Outcome(model, output, record)
 

@@ -99,16 +99,19 @@ def test_resume_continues_the_step_count_and_the_replay_buffer(tmp_path: Path) -
     assert result.returncode == 2 and "not below --timesteps 300" in result.stderr
 
 
-def test_ctrl_c_saves_the_current_model(tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_sigterm_saves_the_current_model(tmp_path: Path, sig: signal.Signals) -> None:
     run = tmp_path / "run"
+    # SIGINT ignored on the way in, as in a background job: training still saves on it.
     process = subprocess.Popen(
         [sys.executable, "-m", "agents.train", *train_args("sac", run, 1_000_000)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while not list((run / "checkpoints").glob("model_*_steps.zip")) and time.monotonic() < deadline:
         time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(sig)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and "continue with --resume" in stderr
@@ -201,3 +204,11 @@ def test_the_shipped_agents_load_and_act(name: str) -> None:
     obs = np.zeros((3, agent.model.observation_space.shape[0]), dtype=np.float32)
     actions = agent.act(obs)
     assert actions.shape == (3, agent.model.action_space.shape[0]) and np.all(np.abs(actions) <= 1)
+
+
+def test_the_agents_code_type_checks() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "mypy", "--no-incremental", "--ignore-missing-imports", "agents"],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr

@@ -19,6 +19,12 @@ default: &default
   action_noise: {type: normal, sigma: 0.1}
   policy_kwargs: {net_arch: [128, 128]}
 
+# Residual of up to 5 valve units on BIF, random cycles on randomized plants:
+# small exploration noise (0.25 units), since every noisy step disturbs the
+# tight BIF loop, and a short horizon (gamma 0.95: 20 steps, 4 ms).
 fvvha_gym/ValveLiftRandomized-v0:
   <<: *default
   env_kwargs: {residual_scale: 5.0}
+  learning_rate: 0.001
+  gamma: 0.95
+  action_noise: {type: normal, sigma: 0.05}
