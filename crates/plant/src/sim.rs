@@ -165,6 +165,7 @@ impl ClosedLoop {
             return self
                 .fail(format!("controller returned a non-finite command {baseline} from readings {readings:?}"));
         }
+        self.controller.applied(command);
         self.valve.push_command(command);
 
         let h = self.dt / self.config.substeps as f64;

@@ -640,6 +640,23 @@ mod tests {
     }
 
     #[test]
+    fn the_integral_flow_error_measures_the_valve_against_the_command_sent_residual_included() {
+        // During the open phase of a cycle, a constant residual must not be
+        // integrated by e_f as valve error (which would make x_vc cancel it).
+        let max_abs_ef = |residual: f64| {
+            let mut t = task(TaskConfig { cycles: Some(1), ..TaskConfig::default() });
+            (0..300)
+                .map(|_| {
+                    t.step(&[residual]).unwrap();
+                    t.sim().controller().as_backstepping().unwrap().integral_flow_error().abs()
+                })
+                .fold(0.0, f64::max)
+        };
+        let (without, with) = (max_abs_ef(0.0), max_abs_ef(0.5));
+        assert!(with < 2.0 * without + 1e-3, "e_f {with} cm^3 with a residual, {without} without");
+    }
+
+    #[test]
     fn pure_rl_with_no_action_terminates_on_the_lift_error_bound() {
         let mut t =
             task(TaskConfig { baseline: ControllerKind::None, max_lift_error_mm: 2.0, ..TaskConfig::default() });

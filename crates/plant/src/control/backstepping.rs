@@ -288,4 +288,13 @@ impl Controller for Backstepping {
         self.previous_command = u;
         u
     }
+
+    /// Eqs. (44)-(46) compare the valve's opening with the one its last
+    /// command asked for, to compensate the valve's own lag; with a residual
+    /// on top, that command is the sum actually sent, not `u` alone. (Against
+    /// `u`, e_f would integrate the residual as if it were valve error and
+    /// x_vc would cancel it within the cycle.)
+    fn applied(&mut self, command: f64) {
+        self.previous_command = command;
+    }
 }

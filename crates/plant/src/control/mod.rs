@@ -21,6 +21,9 @@ pub trait Controller {
     fn reset(&mut self);
     /// The valve command for the tick starting at `t`.
     fn command(&mut self, t: f64, readings: &Readings, schedule: &LiftSchedule) -> f64;
+    /// The command actually sent to the valve this tick (the controller's own
+    /// plus an agent's residual, clipped); by default ignored.
+    fn applied(&mut self, _command: f64) {}
 }
 
 /// The controllers of the paper by name, plus `None` (command 0: no baseline).
@@ -109,6 +112,13 @@ impl Controller for AnyController {
             Self::Backstepping(c) => c.command(t, readings, schedule),
             Self::Pid(c) => c.command(t, readings, schedule),
             Self::None => 0.0,
+        }
+    }
+
+    #[inline]
+    fn applied(&mut self, command: f64) {
+        if let Self::Backstepping(c) = self {
+            c.applied(command);
         }
     }
 }
