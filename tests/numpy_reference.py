@@ -325,6 +325,7 @@ class BifBatch:
         limit = self.p["spool_limit"]
         for _ in range(self.decimation):
             u = np.clip(self.command(self.tick * self.dt) + residual, -limit, limit)
+            self.previous_u = u  # e_f measures the valve against the command sent (residual included)
             self.advance(u)
             error_mm = (self.x[0] - self.reference(self.tick * self.dt)[0]) * 1e3
             squared_error += error_mm**2
