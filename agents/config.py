@@ -156,6 +156,7 @@ class RunRecord:
     num_timesteps: int = 0
     wall_seconds: float = 0.0
     command: list[str] = field(default_factory=list)
+    resumed_with: list[list[str]] = field(default_factory=list)
     versions: dict[str, str] = field(default_factory=dict)
 
     def save(self, folder: Path) -> None:

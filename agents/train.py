@@ -246,7 +246,11 @@ def train(argv: Sequence[str] | None = None) -> Outcome:
         scale = record.hyperparams.get("initial_action_scale")
         if scale is not None:
             shrink_action_output(model, float(scale))
-    record.command = list(argv if argv is not None else sys.argv[1:])
+    command = list(argv if argv is not None else sys.argv[1:])
+    if args.resume is not None:
+        record.resumed_with.append(command)
+    else:
+        record.command = command
     record.save(output)
 
     callbacks: list[BaseCallback] = []

@@ -93,7 +93,9 @@ def test_resume_continues_the_step_count_and_the_replay_buffer(tmp_path: Path) -
     assert resumed.model.num_timesteps == 300
     # SB3's checkpoint runs before the step's transition is stored: 49 vector steps saved, 100 more.
     assert resumed.model.replay_buffer.size() == 49 + 100
-    assert json.loads((run / "run.json").read_text())["num_timesteps"] == 300
+    record = json.loads((run / "run.json").read_text())
+    assert record["num_timesteps"] == 300 and record["command"][:2] == ["--algo", "sac"]
+    assert record["resumed_with"] == [["--resume", str(checkpoint), "--timesteps", "300", "--no-progress", "--eval-freq", "0", "--checkpoint-freq", "100"]]
     assert (run / "checkpoints" / "model_300_steps.zip").is_file()
     result = command("train", "--resume", str(run), "--timesteps", "300", "--no-progress", check=False)
     assert result.returncode == 2 and "not below --timesteps 300" in result.stderr
