@@ -28,8 +28,10 @@ ROW_KEYS = (
     "valve_effort",
     "failure_rate",
 )
-#: The issue's target for the residual agent on the randomized plants.
+#: The project's target for a learned controller on the randomized plants:
+#: 25 % lower RMS error than BIF, no higher seating velocity or failure rate.
 TARGET_RMS_CHANGE = -0.25
+TARGET_SET = "randomized-plants"
 
 
 def json_number(value: Any) -> Any:
@@ -82,6 +84,8 @@ def verdict(row: Mapping[str, Any]) -> str:
     parts = [f"RMS error {change * 100:+.1f} % (95 % CI {low * 100:+.1f} to {high * 100:+.1f} %)"]
     parts.append(f"seating velocity {seating * 100:+.1f} %" if math.isfinite(seating) else "seating velocity -")
     parts.append(f"failures {failures} vs {base_failures}")
+    if row["evaluation_set"] != TARGET_SET:
+        return "; ".join(parts)
     met = change <= TARGET_RMS_CHANGE and (not math.isfinite(seating) or seating <= 0) and failures <= base_failures
     certain = high <= TARGET_RMS_CHANGE
     target = (
@@ -152,7 +156,7 @@ def markdown(
         lines += [
             "## Learned versus BIF (same episodes, paired)",
             "",
-            f"Target (residual agent, `randomized-plants`): RMS error at least {-TARGET_RMS_CHANGE * 100:.0f} % below BIF's without a higher seating velocity or failure rate.",
+            f"Target on `{TARGET_SET}`: RMS error at least {-TARGET_RMS_CHANGE * 100:.0f} % below BIF's without a higher seating velocity or failure rate.",
             "",
         ]
         for row in compared:
