@@ -18,7 +18,8 @@ demo: setup run
 # Regenerates agents/results/report.{json,md} and its figures from the shipped agents.
 report: setup
 	$(PY) -m agents.evaluate --agent residual=agents/results/residual --agent gains=agents/results/gains \
-		--agent residual-scale5=agents/results/residual-scale5 --output agents/results
+		--agent residual-seating1=agents/results/residual-seating1 --agent residual-scale5=agents/results/residual-scale5 \
+		--output agents/results
 
 # The paper's cases (section 5) with BIF, noBIF and PID, as a table.
 run:

@@ -24,11 +24,12 @@ default: &default
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
 
 # The shipped residual agent: residual of up to the whole valve range (10
-# units) on BIF, random cycles on randomized plants. (With 5 units, BIF's
-# pressure loop absorbs most of the residual: README, agents.)
+# units) on BIF, random cycles on randomized plants, landings weighted 100
+# (1 per (m/s)^2 let the agent trade seating speed for tracking). With 5
+# units BIF's pressure loop absorbs the residual (README, agents).
 fvvha_gym/ValveLiftRandomized-v0:
   <<: *default
-  env_kwargs: {residual_scale: 10.0}
+  env_kwargs: {residual_scale: 10.0, reward_weights: {seating: 100.0}}
 
 # The shipped gain-scheduling agent: factors 1/4 to 4 on the paper's gains.
 fvvha_gym/ValveLiftGainsRandomized-v0:
