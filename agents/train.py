@@ -1,7 +1,7 @@
 """Trains a stable-baselines3 agent on an fvvha_gym environment.
 
     python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v0 \\
-        --env-kwargs residual_scale=5 --timesteps 300000 --n-envs 8 --seed 0 --output runs/residual
+        --env-kwargs residual_scale=10 --timesteps 1200000 --n-envs 8 --seed 0 --output runs/residual
 
 The output folder receives ``run.json`` (algorithm, environment id and
 arguments, hyperparameters, seed, versions, status), ``model.zip`` with
