@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from .config import load_agent, model_path_of, run_folder_of, RunRecord
+from .config import load_agent
 from .errors import AgentError, run_command
 from .evaluation import ANALYTIC, EVALUATION_SETS, Controller, evaluate
 from .report import markdown, plot_rms, plot_traces, write_json
@@ -66,8 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         name, path = parse_agent(text)
         if name in records:
             raise AgentError(f"--agent: the name {name!r} is given twice")
-        controllers.append(Controller.learned(name, load_agent(path)))
-        records[name] = asdict(RunRecord.load(run_folder_of(model_path_of(path))))
+        agent = load_agent(path)
+        controllers.append(Controller.learned(name, agent))
+        records[name] = asdict(agent.record)
     if not controllers:
         raise AgentError("nothing to evaluate: give --agent or --controllers")
 

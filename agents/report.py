@@ -169,14 +169,21 @@ def markdown(
     return "\n".join(lines)
 
 
-def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list[Path]:
-    """Figures like the paper's 4-8: lift over a single cycle (case 1, 12 mm)
-    and over several (case 3), tracking errors, valve command and spool
-    displacement, every controller on the same axes; and one held-out plant."""
+def pyplot() -> Any:
+    """matplotlib's pyplot on the file-only backend (imported on use: an optional dependency)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list[Path]:
+    """Figures like the paper's 4-8: lift over a single cycle (case 1, 12 mm)
+    and over several (case 3), tracking errors, valve command and spool
+    displacement, every controller on the same axes; and one held-out plant."""
+    plt = pyplot()
 
     written: list[Path] = []
 
@@ -250,10 +257,7 @@ def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list
 
 
 def plot_rms(rows: Sequence[Mapping[str, Any]], folder: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     sets = [s for s in EVALUATION_SETS if any(r["evaluation_set"] == s for r in rows)]
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
