@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 use crate::control::tuning::ILC_LEARNING_CYCLES;
-use crate::control::{AnyController, ControllerGains, ControllerKind};
+use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
 use crate::metrics::CycleMetrics;
 use crate::params::Params;
@@ -80,18 +80,20 @@ impl Case {
         }
     }
 
-    /// Runs the case with `kind` and its gains from `gains` on the nominal
-    /// plant (true = nominal parameters) and returns the scored cycles.
+    /// Runs the case with `kind`, its gains from `gains` and `options`
+    /// (estimator, seat logic) on the nominal plant (true = nominal
+    /// parameters; sensors from `config`) and returns the scored cycles.
     pub fn run(
         &self,
         kind: ControllerKind,
         params: &Params,
         gains: &ControllerGains,
+        options: ControllerOptions,
         config: SimConfig,
     ) -> Result<Vec<CycleMetrics>> {
         let (cycles, unscored) = self.schedule_for(kind);
         let total = cycles.len() as u64;
-        let controller = AnyController::new(kind, *params, gains)?;
+        let controller = AnyController::with_options(kind, *params, gains, options)?;
         let mut sim = ClosedLoop::new(*params, controller, LiftSchedule::new(cycles)?, config)?;
         let completed = sim.run_cycles(total, None)?;
         Ok(completed.into_iter().skip(unscored).collect())

@@ -5,6 +5,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::reference::{deg_per_second, CycleAt};
 
+/// Lift above which the valve counts as off its seat for the late-closing
+/// metric and the seat logic \[m\] (20 um: above the lift sensor's noise).
+pub const OFF_SEAT_LIFT: f64 = 20e-6;
+
 /// Finds when a lift signal passes half the cycle's maximum lift, rising and
 /// then falling, interpolated between samples. Used for the delay metrics and
 /// by the backstepping controller's delay measurement (eqs. 18-20).
@@ -71,11 +75,19 @@ pub struct CycleMetrics {
     pub delay_deg: Option<f64>,
     /// RMS of the valve command u \[normalized units\] (control effort).
     pub command_rms: f64,
+    /// Late closing: from the reference's return to 0 until the valve was
+    /// last off its seat (lift above [`OFF_SEAT_LIFT`]) in the cycle \[ms\];
+    /// 0 if it was seated by then, None if the reference did not close in the cycle.
+    #[serde(default)]
+    pub late_closing_ms: Option<f64>,
+    /// The late closing in crank angle \[deg CA\].
+    #[serde(default)]
+    pub late_closing_deg: Option<f64>,
 }
 
 impl CycleMetrics {
     /// Names of [`CycleMetrics::to_array`]'s entries (SI, delays in deg CA).
-    pub const NAMES: [&'static str; 12] = [
+    pub const NAMES: [&'static str; 14] = [
         "cycle",
         "rpm",
         "max_lift",
@@ -88,11 +100,13 @@ impl CycleMetrics {
         "closing_delay_deg",
         "delay_deg",
         "command_rms",
+        "late_closing_ms",
+        "late_closing_deg",
     ];
 
     /// The metrics as numbers, in the order of [`CycleMetrics::NAMES`]:
-    /// `landed` as 0/1, a delay that could not be measured as NaN.
-    pub fn to_array(&self) -> [f64; 12] {
+    /// `landed` as 0/1, a delay or late closing that could not be measured as NaN.
+    pub fn to_array(&self) -> [f64; 14] {
         let delay = |d: Option<f64>| d.unwrap_or(f64::NAN);
         [
             self.cycle as f64,
@@ -107,6 +121,8 @@ impl CycleMetrics {
             delay(self.closing_delay_deg),
             delay(self.delay_deg),
             self.command_rms,
+            delay(self.late_closing_ms),
+            delay(self.late_closing_deg),
         ]
     }
 }
@@ -122,6 +138,11 @@ pub struct CycleAccumulator {
     max_landing: Option<f64>,
     sum_sq_command: f64,
     crossings: HalfLiftCrossings,
+    reference_opened: bool,
+    /// When the reference returned to 0 after opening, and when the valve
+    /// was last off its seat after that \[s\].
+    reference_closed_at: Option<f64>,
+    last_off_seat: Option<f64>,
 }
 
 impl CycleAccumulator {
@@ -135,6 +156,9 @@ impl CycleAccumulator {
             max_landing: None,
             sum_sq_command: 0.0,
             crossings: HalfLiftCrossings::new(cycle.spec.max_lift),
+            reference_opened: false,
+            reference_closed_at: None,
+            last_off_seat: None,
         }
     }
 
@@ -155,11 +179,20 @@ impl CycleAccumulator {
             self.max_landing = Some(self.max_landing.map_or(v, |m| m.max(v)));
         }
         self.crossings.observe(t, lift);
+        if reference > 0.0 {
+            self.reference_opened = true;
+        } else if self.reference_opened && self.reference_closed_at.is_none() {
+            self.reference_closed_at = Some(t);
+        }
+        if self.reference_closed_at.is_some() && lift > OFF_SEAT_LIFT {
+            self.last_off_seat = Some(t);
+        }
     }
 
     pub fn finish(&self) -> CycleMetrics {
         let n = self.samples.max(1) as f64;
         let (opening, closing) = self.crossings.delays_deg(&self.cycle);
+        let late_closing = self.reference_closed_at.map(|closed| self.last_off_seat.map_or(0.0, |t| t - closed));
         CycleMetrics {
             cycle: self.cycle.index,
             rpm: self.cycle.spec.rpm,
@@ -173,6 +206,8 @@ impl CycleAccumulator {
             closing_delay_deg: closing,
             delay_deg: opening.zip(closing).map(|(a, b)| 0.5 * (a + b)),
             command_rms: (self.sum_sq_command / n).sqrt(),
+            late_closing_ms: late_closing.map(|s| s * 1e3),
+            late_closing_deg: late_closing.map(|s| s * deg_per_second(self.cycle.spec.rpm)),
         }
     }
 }
@@ -204,5 +239,30 @@ mod tests {
         assert_eq!(m.overshoot, 0.0);
         assert!(!m.landed);
         assert!((m.command_rms - 1.0).abs() < 1e-12);
+        // The lift returns to 0 `lag` after the reference: off its seat that long.
+        let late = m.late_closing_ms.unwrap();
+        assert!(late > 0.0 && late < lag * 1e3, "late closing {late} ms, lag {} ms", lag * 1e3);
+        assert!((m.late_closing_deg.unwrap() - late * 1e-3 * deg_per_second(1200.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_valve_that_stays_open_closes_late_until_the_cycle_ends() {
+        let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
+        let mut acc = CycleAccumulator::new(schedule.cycle_at(0.0));
+        let dt = 2e-5;
+        let mut closed_at = None;
+        for k in 1..=5000 {
+            let t = k as f64 * dt;
+            let reference = schedule.sample(t).lift;
+            if reference == 0.0 && k > 100 && closed_at.is_none() {
+                closed_at = Some(t);
+            }
+            acc.observe(t, 1e-3, reference, 0.0, None);
+        }
+        let m = acc.finish();
+        let expected = (5000.0 * dt - closed_at.unwrap()) * 1e3;
+        assert!((m.late_closing_ms.unwrap() - expected).abs() < 1e-9, "{m:?}");
+        let never_opened = CycleAccumulator::new(schedule.cycle_at(0.0)).finish();
+        assert_eq!(never_opened.late_closing_ms, None);
     }
 }

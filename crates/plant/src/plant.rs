@@ -132,11 +132,7 @@ impl Model {
     /// the laminar region, far faster than anything else in the plant.
     #[inline]
     pub fn port_rates(&self, s: &PlantState) -> (f64, f64) {
-        let p = &self.params;
-        (
-            -self.beta_over_v_b * (self.port_b * self.orifice_slope(p.p_l - s.p_b) + p.c_lb),
-            -self.beta_over_v_d * (self.port_d * self.orifice_slope(p.p_l - s.p_d) + p.c_ld),
-        )
+        (self.chamber_b_rate(s.p_b, s.p_c, 0.0).1, self.chamber_d_rate(s.p_d, s.p_c, 0.0).1)
     }
 
     /// Flow through a fully open orifice per unit opening, C_dC omega sqrt(2/rho dP), with the
@@ -246,16 +242,35 @@ impl Model {
     #[inline(always)]
     pub fn pressure_rates(&self, s: &PlantState, lift_rate: f64, x_v: f64) -> [f64; 3] {
         let p = &self.params;
-        let q_b = self.port_b * self.orifice(p.p_l - s.p_b);
-        let q_d = self.port_d * self.orifice(p.p_l - s.p_d);
         let q_cb = p.c_lb * (s.p_c - s.p_b);
         let q_cd = p.c_ld * (s.p_c - s.p_d);
         let q_c = self.valve_flow(x_v, s.p_c);
         [
-            self.beta_over_v_b * (q_b + q_cb - p.a_b * lift_rate),
+            self.chamber_b_rate(s.p_b, s.p_c, lift_rate).0,
             self.beta_over_v_c * (q_c - q_cb - q_cd - p.a_c * lift_rate),
-            self.beta_over_v_d * (q_d + q_cd + p.a_d * lift_rate),
+            self.chamber_d_rate(s.p_d, s.p_c, lift_rate).0,
         ]
+    }
+
+    /// Chamber B alone, eqs. (2), (5), (8): dP_B/dt through its port to P_l
+    /// and the leakage from C, and its slope d(dP_B/dt)/dP_B \[Pa/s, 1/s\].
+    #[inline(always)]
+    pub fn chamber_b_rate(&self, p_b: f64, p_c: f64, lift_rate: f64) -> (f64, f64) {
+        let p = &self.params;
+        let q_b = self.port_b * self.orifice(p.p_l - p_b);
+        let q_cb = p.c_lb * (p_c - p_b);
+        let slope = -self.beta_over_v_b * (self.port_b * self.orifice_slope(p.p_l - p_b) + p.c_lb);
+        (self.beta_over_v_b * (q_b + q_cb - p.a_b * lift_rate), slope)
+    }
+
+    /// Chamber D alone, eqs. (4), (7), (9), as [`Self::chamber_b_rate`].
+    #[inline(always)]
+    pub fn chamber_d_rate(&self, p_d: f64, p_c: f64, lift_rate: f64) -> (f64, f64) {
+        let p = &self.params;
+        let q_d = self.port_d * self.orifice(p.p_l - p_d);
+        let q_cd = p.c_ld * (p_c - p_d);
+        let slope = -self.beta_over_v_d * (self.port_d * self.orifice_slope(p.p_l - p_d) + p.c_ld);
+        (self.beta_over_v_d * (q_d + q_cd + p.a_d * lift_rate), slope)
     }
 
     /// Acceleration of the moving parts for a net force, 0 while a stop holds them \[m/s^2\].

@@ -1,8 +1,14 @@
 //! Sensors: lift, P_B, P_C, P_D and spool position, each with optional
 //! Gaussian noise and quantization from one seeded random stream. Controllers
 //! read only [`Readings`], never the plant's true state.
+//!
+//! Two sets ship: `ideal` (no noise, no quantization) and `default`
+//! ([`SensorConfig::realistic`], the sensors of the `-v2` environments);
+//! any other set is a TOML file with the fields of [`SensorConfig`].
 
 use serde::{Deserialize, Serialize};
+
+use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::plant::PlantState;
@@ -32,7 +38,76 @@ pub struct SensorConfig {
     pub spool: Channel,
 }
 
+/// Full-scale ranges of the realistic sensors, read through a 16-bit ADC:
+/// 2^16 steps over each range give the quantization steps.
+const ADC_STEPS: f64 = 65_536.0;
+/// Lift sensor range \[m\] (assumed: an eddy-current or LVDT sensor for the 12 mm stroke, 0-16 mm).
+const LIFT_RANGE: f64 = 16e-3;
+/// Pressure transducer range \[Pa\] (assumed: 0-25 MPa, above the 20 MPa supply P_h).
+const PRESSURE_RANGE: f64 = 25e6;
+/// Spool position range \[opening units\]: the stops at +-10 (paper section 3).
+const SPOOL_RANGE: f64 = 20.0;
+
 impl SensorConfig {
+    /// Ideal sensors: no noise, no quantization.
+    pub fn ideal() -> Self {
+        Self::default()
+    }
+
+    /// The sensors of a test bench, the default of the `-v2` environments.
+    /// Noise (standard deviations; assumed, typical of the sensor classes, the
+    /// paper gives none): lift 5 um (0.03 % of a 16 mm eddy-current or LVDT
+    /// range), pressures 5 kPa (0.02 % of a 25 MPa transducer), spool 0.01
+    /// units (0.05 % of its travel). Quantization: a 16-bit ADC over each
+    /// range (0.24 um, 381 Pa, 3.1e-4 units).
+    pub fn realistic() -> Self {
+        let pressure = Channel { noise_std: 5e3, quantum: PRESSURE_RANGE / ADC_STEPS };
+        Self {
+            lift: Channel { noise_std: 5e-6, quantum: LIFT_RANGE / ADC_STEPS },
+            p_b: pressure,
+            p_c: pressure,
+            p_d: pressure,
+            spool: Channel { noise_std: 0.01, quantum: SPOOL_RANGE / ADC_STEPS },
+        }
+    }
+
+    /// `ideal`, `default` (see [`Self::realistic`]) or a sensor file (TOML).
+    pub fn resolve(spec: &str) -> Result<Self> {
+        match spec {
+            "ideal" => Ok(Self::ideal()),
+            "default" => Ok(Self::realistic()),
+            _ if Path::new(spec).is_file() => Self::load(spec),
+            _ => Err(Error::InvalidChoice {
+                name: "sensors",
+                value: spec.to_string(),
+                allowed: "\"ideal\", \"default\" or a sensor file (TOML)",
+            }),
+        }
+    }
+
+    /// Loads and validates a sensor file: tables `[lift]`, `[p_b]`, `[p_c]`,
+    /// `[p_d]`, `[spool]` with `noise_std` and `quantum`; unknown keys are refused.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let file_error = |message: String| Error::ParameterFile { path: path.display().to_string(), message };
+        let text = crate::params::read_bounded(path, crate::params::MAX_PARAMETER_FILE_BYTES)
+            .map_err(|e| file_error(e.to_string()))?;
+        let config: Self = toml::from_str(&text).map_err(|e| file_error(e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The noise of the pressure channels (P_B, P_C, P_D) and of the lift set
+    /// to `pressure` \[Pa\] and `lift` \[m\], the rest as they are (for noise sweeps).
+    pub fn with_noise(self, pressure: f64, lift: f64) -> Self {
+        let mut out = self;
+        out.p_b.noise_std = pressure;
+        out.p_c.noise_std = pressure;
+        out.p_d.noise_std = pressure;
+        out.lift.noise_std = lift;
+        out
+    }
+
     pub fn validate(&self) -> Result<()> {
         let channels = [
             ("sensors.lift", self.lift),

@@ -7,7 +7,7 @@ use fvvha_plant::{ControllerGains, ControllerKind, Params, SimConfig};
 fn json_rows_have_exactly_the_documented_keys() {
     let case = Case::steady("case1", 1200.0, 12.0, 1);
     let cycles =
-        case.run(ControllerKind::Bif, &Params::default(), &ControllerGains::matched(), SimConfig::default()).unwrap();
+        case.run(ControllerKind::Bif, &Params::default(), &ControllerGains::matched(), Default::default(), SimConfig::default()).unwrap();
     let row = CaseRow::from_cycles(case.name, ControllerKind::Bif.name(), &cycles);
     let value = serde_json::to_value(&row).unwrap();
     let mut keys: Vec<&str> = value.as_object().unwrap().keys().map(String::as_str).collect();

@@ -26,7 +26,7 @@ fn runs() -> &'static [Run] {
                 .map(|(case, kind)| {
                     scope.spawn(move || {
                         let cycles = case
-                            .run(kind, &Params::default(), &ControllerGains::matched(), SimConfig::default())
+                            .run(kind, &Params::default(), &ControllerGains::matched(), Default::default(), SimConfig::default())
                             .unwrap();
                         Run { case, kind, cycles }
                     })

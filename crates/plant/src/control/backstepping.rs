@@ -10,12 +10,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::estimator::{Estimator, EstimatorConfig};
 use super::observer::{Observer, ObserverGains};
 use super::Controller;
 use crate::metrics::HalfLiftCrossings;
 use crate::params::Params;
 use crate::plant::{Model, PlantState};
-use crate::reference::{CycleAt, LiftSchedule};
+use crate::reference::{CycleAt, LiftSchedule, RefSample};
 use crate::sensors::Readings;
 use crate::valve::{dead_band, dead_zone_inverse, opening_range};
 
@@ -124,6 +125,25 @@ pub struct BacksteppingConfig {
     /// pressure demand is lowered by this much \[Pa\] so the spring preload
     /// holds the valve on its seat instead of balancing it there. Assumed: 0.5 MPa.
     pub seat_hold_margin: f64,
+    /// How the controller reads the plant (default `measured`: the readings).
+    pub estimator: EstimatorConfig,
+    /// Seat logic (as implemented, not in the paper; docs/controllers.md):
+    /// while the reference (tuned and untuned) is at rest and the logic is armed, the
+    /// opening is capped at -[`Self::seat_drain_opening`], so chamber C drains
+    /// and the spring seats the valve. Default off (the paper's controller).
+    pub seat_logic: bool,
+    /// The drain opening the seat logic keeps at least \[opening units\],
+    /// default 0.3: the smallest x_v whose dead-zone inverse (eqs. 52-54,
+    /// eps = 0.2) leaves the dead band (a real opening of -0.06), in [0, 10].
+    pub seat_drain_opening: f64,
+    /// Time the valve must creep off its seat (lift above
+    /// [`crate::metrics::OFF_SEAT_LIFT`], slower than 0.05 m/s) while the
+    /// reference rests before the seat logic arms without a touchdown \[s\],
+    /// default 1 ms, in [0, 1].
+    pub seat_creep_time: f64,
+    /// Time the valve must stay seated before the seat logic disarms \[s\],
+    /// default 2 ms, in [0, 1].
+    pub seat_settle_time: f64,
 }
 
 impl BacksteppingConfig {
@@ -136,7 +156,28 @@ impl BacksteppingConfig {
             adapt_delay: true,
             max_delay_deg: 60.0,
             seat_hold_margin: 0.5e6,
+            estimator: EstimatorConfig::default(),
+            seat_logic: false,
+            seat_drain_opening: 0.3,
+            seat_creep_time: 1e-3,
+            seat_settle_time: 2e-3,
         }
+    }
+
+    /// Every setting in its range, named in errors.
+    pub fn validate(&self) -> crate::Result<()> {
+        self.gains.validate()?;
+        self.estimator.validate()?;
+        for (name, value, max, allowed) in [
+            ("seat_drain_opening", self.seat_drain_opening, 10.0, "in [0, 10] opening units"),
+            ("seat_creep_time", self.seat_creep_time, 1.0, "in [0, 1] s"),
+            ("seat_settle_time", self.seat_settle_time, 1.0, "in [0, 1] s"),
+        ] {
+            if !(0.0..=max).contains(&value) {
+                return Err(crate::Error::InvalidInput { name, value, allowed });
+            }
+        }
+        Ok(())
     }
 
     /// noBIF (without it) with `gains`.
@@ -164,6 +205,8 @@ pub struct Backstepping {
     pub(crate) nominal: Model,
     dt: f64,
     pub(crate) observer: Observer,
+    pub(crate) estimator: Estimator,
+    seat: SeatLogic,
     /// Integral flow error e_f \[cm^3\], eq. (45), reset every cycle.
     pub(crate) integral_flow_error: f64,
     pub(crate) previous_command: f64,
@@ -176,11 +219,13 @@ pub struct Backstepping {
 impl Backstepping {
     pub fn new(config: BacksteppingConfig, nominal: Params) -> crate::Result<Self> {
         let model = Model::new(nominal)?;
-        config.gains.validate()?;
+        config.validate()?;
         Ok(Self {
             config,
             dt: nominal.control_period(),
             observer: Observer::new(config.observer, &nominal),
+            estimator: Estimator::new(config.estimator, nominal.control_period())?,
+            seat: SeatLogic::default(),
             nominal: model,
             integral_flow_error: 0.0,
             previous_command: 0.0,
@@ -232,9 +277,68 @@ impl Backstepping {
     }
 }
 
+/// Speed below which a valve off its seat counts as creeping for the seat
+/// logic \[m/s\] (assumed: a tenth of a soft landing, far below a bounce's
+/// 0.5 m/s and above the velocity estimate's noise).
+const CREEP_VELOCITY: f64 = 0.05;
+
+/// Whether a reference sample rests at lift 0.
+fn at_rest(sample: &RefSample) -> bool {
+    sample.lift == 0.0 && sample.velocity == 0.0
+}
+
+/// The seat logic's state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct SeatLogic {
+    armed: bool,
+    /// Whether the valve was seated at the last tick of the rest.
+    was_seated: Option<bool>,
+    /// Since when the valve has been off its seat, or on it, in this rest \[s\].
+    off_seat_since: Option<f64>,
+    seated_since: Option<f64>,
+}
+
+impl SeatLogic {
+    /// Whether the seat logic acts this tick. While the reference is
+    /// `resting`, it arms on a touchdown (the estimated `lift` reaching the
+    /// seat from above) or once the valve has crept (off its seat, slower than
+    /// [`CREEP_VELOCITY`]) for `creep_time`, and disarms once the valve has stayed seated for
+    /// `settle_time` \[s\], so that BIF's own law holds the valve there and
+    /// pressurizes C for the next opening. (Armed at once, it would drain C
+    /// at the top of the first bounce and land the valve hard.)
+    fn armed(&mut self, t: f64, resting: bool, lift: f64, velocity: f64, creep_time: f64, settle_time: f64) -> bool {
+        if !resting {
+            *self = Self::default();
+            return false;
+        }
+        let seated = lift <= SEATED_LIFT;
+        if seated {
+            self.off_seat_since = None;
+            let since = *self.seated_since.get_or_insert(t);
+            if self.was_seated == Some(false) {
+                self.armed = true;
+            } else if t - since >= settle_time {
+                self.armed = false;
+            }
+        } else {
+            self.seated_since = None;
+            if lift > crate::metrics::OFF_SEAT_LIFT && velocity.abs() < CREEP_VELOCITY {
+                let since = *self.off_seat_since.get_or_insert(t);
+                self.armed |= t - since >= creep_time;
+            } else {
+                self.off_seat_since = None;
+            }
+        }
+        self.was_seated = Some(seated);
+        self.armed
+    }
+}
+
 impl Controller for Backstepping {
     fn reset(&mut self) {
         self.observer = Observer::new(self.config.observer, self.nominal.params());
+        self.estimator.reset();
+        self.seat = SeatLogic::default();
         self.integral_flow_error = 0.0;
         self.previous_command = 0.0;
         self.measured_delay_deg = 0.0;
@@ -260,7 +364,14 @@ impl Backstepping {
     /// The command with `feedforward` \[opening units\] added to the opening
     /// x_v of eq. (41) before the dead-zone inverse (used by BIF+ILC).
     #[inline]
-    pub fn command_with_feedforward(&mut self, t: f64, r: &Readings, schedule: &LiftSchedule, feedforward: f64) -> f64 {
+    pub fn command_with_feedforward(
+        &mut self,
+        t: f64,
+        readings: &Readings,
+        schedule: &LiftSchedule,
+        feedforward: f64,
+    ) -> f64 {
+        let r = &self.estimator.update(readings, self.observer.velocity, &self.nominal, self.dt);
         let cycle = schedule.cycle_at(t);
         if self.cycle.map(|c| c.index) != Some(cycle.index) {
             if let Some(finished) = self.cycle {
@@ -322,7 +433,19 @@ impl Backstepping {
         let kvc = if g.kvc_scales_with_speed { g.kvc * cycle.spec.rpm / KVC_REFERENCE_RPM } else { g.kvc };
         let x_vc = if self.config.integral_flow { -kvc * self.integral_flow_error } else { 0.0 };
         let (lo, hi) = opening_range(p);
-        let x_v = (x_va + x_vs + x_vc + feedforward).clamp(lo, hi);
+        let mut x_v = (x_va + x_vs + x_vc + feedforward).clamp(lo, hi);
+        if self.config.seat_logic
+            && self.seat.armed(
+                t,
+                at_rest(&x1d) && at_rest(&schedule.sample(t)),
+                obs.lift,
+                obs.velocity,
+                self.config.seat_creep_time,
+                self.config.seat_settle_time,
+            )
+        {
+            x_v = x_v.min(-self.config.seat_drain_opening);
+        }
 
         // Step 3, eqs. (52)-(54).
         let u = dead_zone_inverse(x_v, p).clamp(-p.spool_limit, p.spool_limit);

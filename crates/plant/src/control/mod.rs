@@ -2,6 +2,7 @@
 //! reference schedule to a valve command u in [-10, 10].
 
 pub mod backstepping;
+pub mod estimator;
 pub mod gains;
 pub mod ilc;
 pub mod observer;
@@ -15,6 +16,7 @@ use crate::params::Params;
 use crate::reference::LiftSchedule;
 use crate::sensors::Readings;
 pub use backstepping::{Backstepping, BacksteppingConfig, BacksteppingGains};
+pub use estimator::{Estimator, EstimatorConfig, EstimatorKind};
 pub use gains::{ControllerGains, GainSet};
 pub use ilc::{BifIlc, Ilc, IlcSettings};
 pub use observer::{Observer, ObserverGains};
@@ -85,17 +87,52 @@ pub enum AnyController {
     None,
 }
 
+/// What the analytic controllers add to the paper's laws, alike for all:
+/// the estimator they read through and the backstepping seat logic.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerOptions {
+    /// Default `measured` (the readings as they are).
+    pub estimator: EstimatorConfig,
+    /// BIF's and noBIF's seat logic ([`BacksteppingConfig::seat_logic`]), default off.
+    pub seat_logic: bool,
+}
+
+impl ControllerOptions {
+    /// The options of the `-v2` environments: the `model` estimator and the seat logic.
+    pub fn v2() -> Self {
+        Self { estimator: EstimatorConfig::of(EstimatorKind::Model), seat_logic: true }
+    }
+
+    fn backstepping(self, config: BacksteppingConfig) -> BacksteppingConfig {
+        BacksteppingConfig { estimator: self.estimator, seat_logic: self.seat_logic, ..config }
+    }
+}
+
 impl AnyController {
-    /// Controller `kind` on the nominal parameters with its gains from `gains`.
+    /// Controller `kind` on the nominal parameters with its gains from
+    /// `gains`, reading the sensors as they are (the paper's controllers).
     pub fn new(kind: ControllerKind, nominal: Params, gains: &ControllerGains) -> Result<Self> {
+        Self::with_options(kind, nominal, gains, ControllerOptions::default())
+    }
+
+    /// As [`Self::new`], with an estimator and the seat logic as `options` say.
+    pub fn with_options(
+        kind: ControllerKind,
+        nominal: Params,
+        gains: &ControllerGains,
+        options: ControllerOptions,
+    ) -> Result<Self> {
         gains.validate()?;
-        let bif = || Backstepping::new(BacksteppingConfig::bif(gains.bif), nominal);
+        options.estimator.validate()?;
+        let bif = || Backstepping::new(options.backstepping(BacksteppingConfig::bif(gains.bif)), nominal);
         Ok(match kind {
             ControllerKind::Bif => Self::Backstepping(bif()?),
-            ControllerKind::NoBif => {
-                Self::Backstepping(Backstepping::new(BacksteppingConfig::nobif(gains.nobif), nominal)?)
-            }
-            ControllerKind::Pid => Self::Pid(Pid::new(gains.pid, nominal)?),
+            ControllerKind::NoBif => Self::Backstepping(Backstepping::new(
+                options.backstepping(BacksteppingConfig::nobif(gains.nobif)),
+                nominal,
+            )?),
+            ControllerKind::Pid => Self::Pid(Pid::new(gains.pid, nominal, options.estimator)?),
             ControllerKind::BifIlc => {
                 Self::BifIlc(BifIlc { bif: bif()?, ilc: Ilc::new(gains.ilc, nominal.control_period())? })
             }

@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::estimator::{Estimator, EstimatorConfig};
 use super::Controller;
 use crate::params::Params;
 use crate::reference::LiftSchedule;
@@ -58,13 +59,24 @@ pub struct Pid {
     pub(crate) integral: f64,
     pub(crate) derivative: f64,
     pub(crate) previous_error: Option<f64>,
+    /// PID reads the estimator's lift, as the backstepping controllers do.
+    pub(crate) estimator: Estimator,
 }
 
 impl Pid {
-    pub fn new(gains: PidGains, nominal: Params) -> crate::Result<Self> {
+    pub fn new(gains: PidGains, nominal: Params, estimator: EstimatorConfig) -> crate::Result<Self> {
         nominal.validate()?;
         gains.validate()?;
-        Ok(Self { gains, dt: nominal.control_period(), nominal, integral: 0.0, derivative: 0.0, previous_error: None })
+        let dt = nominal.control_period();
+        Ok(Self {
+            gains,
+            dt,
+            nominal,
+            integral: 0.0,
+            derivative: 0.0,
+            previous_error: None,
+            estimator: Estimator::new(estimator, dt)?,
+        })
     }
 }
 
@@ -73,11 +85,12 @@ impl Controller for Pid {
         self.integral = 0.0;
         self.derivative = 0.0;
         self.previous_error = None;
+        self.estimator.reset();
     }
 
     fn command(&mut self, t: f64, r: &Readings, schedule: &LiftSchedule) -> f64 {
         let g = self.gains;
-        let error = schedule.sample(t).lift - r.lift;
+        let error = schedule.sample(t).lift - self.estimator.lift(r.lift);
         if let Some(previous) = self.previous_error {
             let raw = (error - previous) / self.dt;
             self.derivative += self.dt / (g.derivative_filter + self.dt) * (raw - self.derivative);

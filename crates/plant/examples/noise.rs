@@ -1,0 +1,133 @@
+//! Sensor noise against tracking: case 1 at 12 mm and case 2 with every
+//! controller and estimator, at pressure noise 0, 1, 5 and 20 kPa (P_B, P_C,
+//! P_D) and lift noise 0, 5 and 20 um, the other channels ideal; the worst
+//! of the scored cycles over the noise seeds. The table of docs/controllers.md.
+//!
+//! `noise [--gains printed|matched|noise-matched|FILE] [--seeds N] [--seat-logic on|off] [--json]`:
+//! the default valve, gains `noise-matched`, 3 seeds, seat logic on.
+
+use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
+use fvvha_plant::sensors::SensorConfig;
+use fvvha_plant::{ControllerGains, CycleMetrics, Params, SimConfig};
+
+const PRESSURE_NOISE_KPA: [f64; 4] = [0.0, 1.0, 5.0, 20.0];
+const LIFT_NOISE_UM: [f64; 3] = [0.0, 5.0, 20.0];
+
+fn usage() -> ! {
+    eprintln!("usage: noise [--gains printed|matched|noise-matched|FILE] [--seeds N] [--seat-logic on|off] [--json]");
+    std::process::exit(2);
+}
+
+fn fail(e: impl std::fmt::Display) -> ! {
+    eprintln!("{e}");
+    std::process::exit(1);
+}
+
+#[derive(serde::Serialize)]
+struct Row {
+    case: &'static str,
+    controller: &'static str,
+    estimator: &'static str,
+    pressure_noise_kpa: f64,
+    lift_noise_um: f64,
+    /// Worst over the scored cycles of every seed.
+    max_abs_error_mm: f64,
+    seating_velocity_m_s: f64,
+    late_closing_ms: f64,
+    /// Whether the valve opened past half lift and landed in every scored cycle.
+    opened_and_landed: bool,
+}
+
+fn main() {
+    let (mut json, mut gains_spec, mut seeds, mut seat_logic) = (false, "noise-matched".to_string(), 3u64, true);
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--json" => json = true,
+            "--gains" => gains_spec = args.next().unwrap_or_else(|| usage()),
+            "--seeds" => seeds = args.next().and_then(|s| s.parse().ok()).filter(|&n| n > 0).unwrap_or_else(|| usage()),
+            "--seat-logic" => {
+                seat_logic = match args.next().as_deref() {
+                    Some("on") => true,
+                    Some("off") => false,
+                    _ => usage(),
+                }
+            }
+            _ => usage(),
+        }
+    }
+    let params = Params::default();
+    let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
+    let cases: Vec<Case> = Case::paper_cases().into_iter().filter(|c| c.name == "case2" || c.cycles[0].max_lift == 0.012).collect();
+    let mut jobs = Vec::new();
+    for case in &cases {
+        for kind in PAPER_CONTROLLERS {
+            for estimator in EstimatorKind::ALL {
+                for pressure in PRESSURE_NOISE_KPA {
+                    for lift in LIFT_NOISE_UM {
+                        jobs.push((case, kind, estimator, pressure, lift));
+                    }
+                }
+            }
+        }
+    }
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut rows = Vec::new();
+    for chunk in jobs.chunks(threads) {
+        let results: Vec<_> = std::thread::scope(|scope| {
+            let handles: Vec<_> = chunk
+                .iter()
+                .map(|&(case, kind, estimator, pressure, lift)| {
+                    let (params, gains) = (&params, &gains);
+                    scope.spawn(move || {
+                        let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
+                        let sensors = SensorConfig::ideal().with_noise(pressure * 1e3, lift * 1e-6);
+                        let mut all: Vec<CycleMetrics> = Vec::new();
+                        for seed in 0..seeds {
+                            let config = SimConfig { sensors, seed, ..SimConfig::default() };
+                            all.extend(case.run(kind, params, gains, options, config)?);
+                        }
+                        Ok::<_, fvvha_plant::Error>(all)
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().expect("noise thread")).collect()
+        });
+        for (&(case, kind, estimator, pressure, lift), result) in chunk.iter().zip(results) {
+            let cycles = result.unwrap_or_else(|e| fail(format!("{} with {}: {e}", case.name, kind.name())));
+            let worst = |f: fn(&CycleMetrics) -> f64| cycles.iter().map(f).fold(0.0, f64::max);
+            rows.push(Row {
+                case: case.name,
+                controller: kind.name(),
+                estimator: estimator.name(),
+                pressure_noise_kpa: pressure,
+                lift_noise_um: lift,
+                max_abs_error_mm: worst(|c| c.max_abs_error) * 1e3,
+                seating_velocity_m_s: worst(|c| c.seating_velocity),
+                late_closing_ms: worst(|c| c.late_closing_ms.unwrap_or(f64::INFINITY)),
+                opened_and_landed: cycles.iter().all(|c| c.opening_delay_deg.is_some() && c.landed),
+            });
+        }
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialize"));
+        return;
+    }
+    println!("| case | controller | estimator | P noise kPa | lift noise um | max abs error mm | seating m/s | late closing ms | opens and lands |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {} | {:.0} | {:.0} | {:.2} | {:.2} | {:.1} | {} |",
+            r.case,
+            r.controller,
+            r.estimator,
+            r.pressure_noise_kpa,
+            r.lift_noise_um,
+            r.max_abs_error_mm,
+            r.seating_velocity_m_s,
+            r.late_closing_ms,
+            if r.opened_and_landed { "yes" } else { "no" }
+        );
+    }
+}
