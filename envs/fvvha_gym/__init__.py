@@ -15,7 +15,7 @@ import gymnasium
 import numpy as np
 
 from . import _config, _core
-from ._config import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, ParamsArg, episode_steps
+from ._config import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, RANDOMIZATION_V2, ParamsArg, episode_steps
 from ._core import (
     GainFileError,
     InternalError,
@@ -31,7 +31,7 @@ from .vector import ValveLiftVectorEnv
 
 __version__ = "0.1.0"
 
-#: The variants by name: keyword arguments shared by their ``-v0`` and ``-v1`` ids.
+#: The variants by name: keyword arguments shared by their ``-v0``, ``-v1`` and ``-v2`` ids.
 _VARIANT_KWARGS: dict[str, dict[str, Any]] = {
     "ValveLift": {},
     "ValveLiftGains": {"action_mode": "gains"},
@@ -50,6 +50,19 @@ _V0 = {"valve": "ideal", "gains": "printed"}
 #: cancel or double them while half the valve range stays BIF's.
 RESIDUAL_SCALE_V1 = 5.0
 _V1 = {"valve": "default", "gains": "matched"}
+#: ``-v2``: the default valve on the realistic sensors, the controllers with
+#: the model-based estimator, the seat logic and gains matched under that
+#: noise. A residual of 1 is RESIDUAL_SCALE_V2 valve units: a fifth of BIF's
+#: largest commands, enough to correct its lag, too little to override the
+#: seat logic's drain for long.
+RESIDUAL_SCALE_V2 = 1.0
+_V2 = {
+    "valve": "default",
+    "gains": "noise-matched",
+    "sensor_noise": "default",
+    "estimator": "model",
+    "seat_logic": True,
+}
 
 
 def _v0(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -62,10 +75,17 @@ def _v1(kwargs: dict[str, Any]) -> dict[str, Any]:
     return {**kwargs, **residual, **_V1}
 
 
+def _v2(kwargs: dict[str, Any]) -> dict[str, Any]:
+    residual = {"residual_scale": RESIDUAL_SCALE_V2} if kwargs.get("action_mode", "residual") != "gains" else {}
+    randomize = {"randomize": RANDOMIZATION_V2} if "randomize" in kwargs else {}
+    return {**kwargs, **residual, **randomize, **_V2}
+
+
 #: Registered ids and their keyword arguments.
 VARIANTS: dict[str, dict[str, Any]] = {
     **{f"fvvha_gym/{name}-v0": _v0(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
     **{f"fvvha_gym/{name}-v1": _v1(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
+    **{f"fvvha_gym/{name}-v2": _v2(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
 }
 
 for _id, _kwargs in VARIANTS.items():
@@ -186,6 +206,8 @@ __all__ = [
     "GainFileError",
     "InternalError",
     "RANDOMIZATION_V0",
+    "RANDOMIZATION_V2",
+    "RESIDUAL_SCALE_V2",
     "VARIANTS",
     "RESIDUAL_SCALE_V1",
     "InvalidInputError",

@@ -23,7 +23,13 @@ BASELINES = ("bif", "nobif", "pid", "bif+ilc", "none")
 #: The shipped valve parameter files (``crates/plant/params/<name>-valve.toml``).
 VALVES = ("default", "ideal", "slow", "fast")
 #: The shipped gain sets; a gain file path is accepted too.
-GAIN_SETS = ("matched", "printed")
+GAIN_SETS = ("matched", "printed", "noise-matched")
+#: The shipped sensor sets: ``"ideal"`` (no noise) and ``"default"`` (the
+#: realistic sensors of ``-v2``); a mapping per channel or a sensor file is accepted too.
+SENSOR_SETS = ("ideal", "default")
+#: The estimators the analytic controllers read through.
+ESTIMATORS = ("measured", "lowpass", "model")
+ESTIMATOR_KEYS = ("kind", "cutoff_hz", "pressure_correction")
 SCENARIOS = ("steady", "random", "transient-lift", "transient-speed")
 INTEGRATORS = ("rk4", "etdrk4", "heun", "euler")
 SENSOR_CHANNELS = ("lift", "p_b", "p_c", "p_d", "spool")
@@ -61,6 +67,15 @@ RANDOMIZATION_V0: dict[str, tuple[float, float]] = {
     name: bounds for name, bounds in DEFAULT_RANDOMIZATION.items() if not name.startswith("valve_")
 }
 
+#: The randomization of the ``-v2`` "Randomized" ids: ``DEFAULT_RANDOMIZATION``
+#: with the seal friction up to 1.5 times the nominal, the mismatch where the
+#: backstepping controllers lose most (docs/controllers.md, "Model mismatch").
+RANDOMIZATION_V2: dict[str, tuple[float, float]] = {
+    **DEFAULT_RANDOMIZATION,
+    "mu_d_pos": (0.7, 1.5),
+    "mu_d_neg": (0.7, 1.5),
+}
+
 ParamsArg = Union[None, str, "os.PathLike[str]", Mapping[str, float]]
 
 
@@ -93,6 +108,12 @@ def _number(name: str, value: Any, *, positive: bool = False, minimum: float | N
         bound = " and > 0" if positive else f" and >= {minimum}" if minimum is not None else ""
         raise ValueError(f"{name} must be finite{bound}, got {value!r}")
     return number
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
 
 
 #: Integers above this cannot reach the core (it reads them as 64-bit).
@@ -190,11 +211,16 @@ def _scenario(scenario: Any, engine_speed: Any, lift: Any) -> dict[str, Any]:
     raise ValueError(f"scenario must be one of {', '.join(map(repr, SCENARIOS))} or a non-empty list of cycles, got {scenario!r}")
 
 
-def _sensors(sensor_noise: Mapping[str, Any] | None) -> dict[str, dict[str, float]]:
+def _sensors(sensor_noise: str | os.PathLike[str] | Mapping[str, Any] | None) -> dict[str, dict[str, float]]:
     if sensor_noise is None:
         return {}
+    if isinstance(sensor_noise, (str, os.PathLike)):
+        spec = os.fspath(sensor_noise)
+        if spec not in SENSOR_SETS and not os.path.isfile(spec):
+            raise ValueError(f"sensor_noise must be one of {', '.join(map(repr, SENSOR_SETS))}, a sensor file or a mapping; no file {spec!r}")
+        return dict(json.loads(_core.sensors(spec)))
     if not isinstance(sensor_noise, Mapping):
-        raise TypeError("sensor_noise must be a mapping of channel -> noise std or {noise_std, quantum}")
+        raise TypeError("sensor_noise must be \"ideal\", \"default\", a sensor file or a mapping of channel -> noise std or {noise_std, quantum}")
     out = {}
     for channel, spec in sensor_noise.items():
         _choice("sensor_noise channel", channel, SENSOR_CHANNELS)
@@ -205,6 +231,21 @@ def _sensors(sensor_noise: Mapping[str, Any] | None) -> dict[str, dict[str, floa
             out[channel] = {k: _number(f"sensor_noise[{channel!r}].{k}", v, minimum=0.0) for k, v in spec.items()}
         else:
             out[channel] = {"noise_std": _number(f"sensor_noise[{channel!r}]", spec, minimum=0.0)}
+    return out
+
+
+def _estimator(estimator: str | Mapping[str, Any]) -> dict[str, Any]:
+    if isinstance(estimator, str):
+        return {"kind": _choice("estimator", estimator, ESTIMATORS)}
+    if not isinstance(estimator, Mapping):
+        raise TypeError(f"estimator must be one of {', '.join(map(repr, ESTIMATORS))} or a mapping with keys {list(ESTIMATOR_KEYS)}")
+    unknown = set(estimator) - set(ESTIMATOR_KEYS)
+    if unknown:
+        raise ValueError(f"estimator: unknown keys {sorted(unknown)}; known: {list(ESTIMATOR_KEYS)}")
+    out: dict[str, Any] = {"kind": _choice("estimator['kind']", estimator.get("kind", "measured"), ESTIMATORS)}
+    for key in ESTIMATOR_KEYS[1:]:
+        if key in estimator:
+            out[key] = _number(f"estimator[{key!r}]", estimator[key])
     return out
 
 
@@ -221,7 +262,9 @@ def build_config(
     cycles: int | None = None,
     randomize: Mapping[str, Sequence[float]] | None = None,
     nominal_share: float = 0.0,
-    sensor_noise: Mapping[str, Any] | None = None,
+    sensor_noise: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    estimator: str | Mapping[str, Any] = "measured",
+    seat_logic: bool = False,
     reward_weights: Mapping[str, float] | None = None,
     params: ParamsArg = None,
     valve: str = "default",
@@ -251,6 +294,7 @@ def build_config(
         "randomize": {str(k): _range(f"randomize[{k!r}]", v) for k, v in (randomize or {}).items()},
         "nominal_share": _number("nominal_share", nominal_share, minimum=0.0),
         "sensors": _sensors(sensor_noise),
+        "controller_options": {"estimator": _estimator(estimator), "seat_logic": _flag("seat_logic", seat_logic)},
         "reward": {k: _number(f"reward_weights[{k!r}]", v, minimum=0.0) for k, v in weights.items()},
         "params": resolve_params(params, valve),
         "max_lift_error_mm": _number("max_lift_error", max_lift_error, positive=True),

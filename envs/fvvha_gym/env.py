@@ -11,8 +11,19 @@ from gymnasium import spaces
 
 from . import _config, _core
 
-#: Keys of ``info["cycle"]`` (SI units, delays in deg CA, NaN where not measurable).
+#: Keys of ``info["cycle"]`` (SI units, delays in deg CA, late closing in ms
+#: and deg CA; None where not measurable: a delay of a cycle whose lift never
+#: crossed half the reference's maximum, a late closing of a cycle whose
+#: reference did not close).
 CYCLE_METRIC_NAMES: tuple[str, ...] = tuple(_core.CYCLE_METRIC_NAMES)
+#: Of those, the metrics that a cycle may not have measured.
+OPTIONAL_CYCLE_METRICS = ("opening_delay_deg", "closing_delay_deg", "delay_deg", "late_closing_ms", "late_closing_deg")
+
+
+def cycle_info(values: Any) -> dict[str, float | None]:
+    """``info["cycle"]`` from the core's metric row, the core's NaN (not measured) as None."""
+    return {name: None if value != value else value for name, value in zip(CYCLE_METRIC_NAMES, values)}
+
 TERMINATION_REASONS = {
     _core.TERMINATION_LIFT_ERROR: "lift_error",
     _core.TERMINATION_NUMERICAL_FAILURE: "numerical_failure",
@@ -130,7 +141,9 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     ``lift`` and ``reference`` [m], ``command`` [valve units]. When an engine
     cycle completes: ``info["cycle"]`` with the plant crate's per-cycle
     metrics (``max_abs_error``, ``rms_error`` [m], ``seating_velocity``
-    [m/s], ``delay_deg`` [deg CA], ...).
+    [m/s], ``delay_deg`` [deg CA], ``late_closing_ms``: how long the valve
+    stayed off its seat, lift above 20 um, after the reference closed, ...);
+    a metric the cycle could not measure is None.
 
     ## Arguments
 
@@ -139,7 +152,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``action_mode`` | str | ``"residual"`` | ``"residual"``, ``"gains"`` or ``"residual+gains"`` |
     | ``baseline`` | str | ``"bif"`` | ``"bif"``, ``"nobif"``, ``"pid"``, ``"bif+ilc"`` (BIF with iterative learning control, learning from cycle to cycle within an episode) or ``"none"`` (pure RL) |
     | ``valve`` | str | ``"default"`` | shipped valve file under the parameters: ``"default"`` (0.3 ms dead time, 200 Hz spool), ``"ideal"`` (none, 40 kHz), ``"slow"`` (0.5 ms, 150 Hz), ``"fast"`` (0.2 ms, 300 Hz) |
-    | ``gains`` | str or path | ``"matched"`` | gains of the analytic controllers: ``"matched"`` (tuned for ``valve``; other parameter changes are not retuned), ``"printed"`` (paper Tables 3-4 and PID), or a gain file (TOML, as written by the ``tune_gains`` example) |
+    | ``gains`` | str or path | ``"matched"`` | gains of the analytic controllers: ``"matched"`` (tuned for ``valve`` on ideal sensors; other parameter changes are not retuned), ``"noise-matched"`` (tuned for ``valve`` under the ``"default"`` sensors with the ``"model"`` estimator and the seat logic), ``"printed"`` (paper Tables 3-4 and PID), or a gain file (TOML, as written by the ``tune_gains`` example) |
     | ``decimation`` | int | 10 | control ticks (20 us) per agent step; the action is held |
     | ``residual_scale`` | float | 1.0 | valve units of a residual action of 1 |
     | ``gain_range`` | float | 2.0 | gain factors span [1/gain_range, gain_range] |
@@ -149,7 +162,9 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``cycles`` | int or None | None | engine cycles per episode (None: 2, or the whole transient/listed schedule) |
     | ``randomize`` | mapping | None | true-plant factor ranges per parameter, e.g. ``{"m": (0.8, 1.2)}``; see ``DEFAULT_RANDOMIZATION`` |
     | ``nominal_share`` | float | 0.0 | share of episodes, in [0, 1], that keep the nominal true plant (no ``randomize`` factor drawn); which ones follows from the seed |
-    | ``sensor_noise`` | mapping | None | per channel (lift, p_b, p_c, p_d, spool) a noise std in SI units or ``{"noise_std", "quantum"}`` |
+    | ``sensor_noise`` | str, path or mapping | None | None or ``"ideal"``: ideal sensors; ``"default"``: the realistic sensors (lift 5 um, pressures 5 kPa, spool 0.01 units of noise, 16-bit quantization); a sensor file (TOML); or per channel (lift, p_b, p_c, p_d, spool) a noise std in SI units or ``{"noise_std", "quantum"}`` |
+    | ``estimator`` | str or mapping | ``"measured"`` | what the analytic controllers read: ``"measured"`` (the readings), ``"lowpass"`` (a first-order filter per channel), ``"model"`` (P_B, P_D from the nominal chamber model corrected by the readings), or ``{"kind", "cutoff_hz", "pressure_correction"}`` |
+    | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
     | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2] |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error`` | float | 10.0 | mm, termination bound |
@@ -159,6 +174,14 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
+    * v2: the realistic sensors (``sensor_noise="default"``), the ``"model"``
+      estimator and the seat logic (``estimator="model"``,
+      ``seat_logic=True``), gains matched under that noise
+      (``gains="noise-matched"``); the residual ids use ``residual_scale`` =
+      ``RESIDUAL_SCALE_V2`` (1.0); the "Randomized" ids randomize the seal
+      friction up to 1.5 times (``RANDOMIZATION_V2``). ``info["cycle"]`` has
+      ``late_closing_ms`` and ``late_closing_deg`` (on every version), and a
+      metric a cycle could not measure is None instead of NaN.
     * v1: the default plant has a real proportional valve (0.3 ms dead time,
       200 Hz, damping 0.7 spool) and the controllers run gains matched to it
       (``valve="default"``, ``gains="matched"``); the "Randomized" ids also
@@ -230,7 +253,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         self._steps += 1
         info: dict[str, Any] = dict(zip(STEP_INFO_KEYS, terms))
         if cycle is not None:
-            info["cycle"] = dict(zip(CYCLE_METRIC_NAMES, cycle))
+            info["cycle"] = cycle_info(cycle)
         if terminated:
             info["termination_reason"] = TERMINATION_REASONS[code]
             if failure is not None:

@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, TERMINATION_REASONS, as_actions, make_spaces
+from .env import STEP_INFO_KEYS, cycle_info, TERMINATION_REASONS, as_actions, make_spaces
 from .vector import entropy_seeds, make_batch, open_batch
 
 
@@ -84,7 +84,7 @@ class RustVecEnv(VecEnv):
             for key, values in columns.items():
                 info[key] = values[i]
         for i in np.flatnonzero(out["cycle_mask"]).tolist():
-            infos[i]["cycle"] = dict(zip(CYCLE_METRIC_NAMES, out["cycle"][i].tolist()))
+            infos[i]["cycle"] = cycle_info(out["cycle"][i].tolist())
         for i in np.flatnonzero(terminated | truncated).tolist():
             info = infos[i]
             info["terminal_observation"] = out["final_obs"][i]

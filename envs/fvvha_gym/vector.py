@@ -95,7 +95,8 @@ class ValveLiftVectorEnv(VectorEnv):
     returns the reset observation, with ``info["final_obs"]`` and
     ``info["final_info"]``). ``info`` is a dict of arrays, each key with a
     ``_key`` mask; ``info["cycle"]`` is a dict of arrays of the per-cycle
-    metrics with mask ``_cycle``.
+    metrics with mask ``_cycle``, each metric with its own mask too, False
+    (and the value 0) where the cycle could not measure it.
 
     Like the single environment, ``step()`` before the first ``reset()``
     raises ``gymnasium.error.ResetNeeded``; after ``close()`` (which frees
@@ -180,8 +181,11 @@ def step_info(out: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
         info[f"_{key}"] = mask
     cycle_mask = out["cycle_mask"] & mask
     if cycle_mask.any():
-        info["cycle"] = {name: out["cycle"][:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
-        info["cycle"].update({f"_{name}": cycle_mask for name in CYCLE_METRIC_NAMES})
+        # A metric a cycle could not measure (NaN from the core) is 0 with a False mask.
+        measured = cycle_mask[:, None] & ~np.isnan(out["cycle"])
+        values = np.where(measured, out["cycle"], 0.0)
+        info["cycle"] = {name: values[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
+        info["cycle"].update({f"_{name}": measured[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)})
         info["_cycle"] = cycle_mask
     terminated = out["terminated"] & mask
     if terminated.any():

@@ -1,14 +1,24 @@
 //! Runs the paper's cases (section 5) with BIF, noBIF, PID and BIF+ILC on the
 //! nominal plant and prints the table, or with `--json` one JSON array.
 //!
-//! `paper_cases [--params FILE] [--gains printed|matched|FILE] [--json]`:
-//! the default valve with its matched gains unless told otherwise.
+//! `paper_cases [--params FILE] [--gains printed|matched|noise-matched|FILE]
+//! [--sensors ideal|default|FILE] [--estimator measured|lowpass|model]
+//! [--seat-logic on|off] [--seeds N] [--json]`: the default valve with its
+//! matched gains, ideal sensors, the readings as they are and no seat logic
+//! (the `-v1` controllers) unless told otherwise. With noisy sensors, each
+//! row pools the scored cycles of noise seeds 0..N (worst max error, worst
+//! landing). `make run` prints the `-v2` table.
 
 use fvvha_plant::cases::{Case, CaseRow, PAPER_CONTROLLERS};
+use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
+use fvvha_plant::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, Params, SimConfig};
 
 fn usage() -> ! {
-    eprintln!("usage: paper_cases [--params FILE] [--gains printed|matched|FILE] [--json]");
+    eprintln!(
+        "usage: paper_cases [--params FILE] [--gains printed|matched|noise-matched|FILE] [--sensors ideal|default|FILE] \
+         [--estimator measured|lowpass|model] [--seat-logic on|off] [--seeds N] [--json]"
+    );
     std::process::exit(2);
 }
 
@@ -19,17 +29,30 @@ fn fail(e: impl std::fmt::Display) -> ! {
 
 fn main() {
     let (mut json, mut params_path, mut gains_spec) = (false, None, "matched".to_string());
+    let (mut sensors_spec, mut estimator, mut seat_logic, mut seeds) = ("ideal".to_string(), EstimatorKind::Measured, false, 1u64);
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--json" => json = true,
             "--params" => params_path = Some(args.next().unwrap_or_else(|| usage())),
             "--gains" => gains_spec = args.next().unwrap_or_else(|| usage()),
+            "--sensors" => sensors_spec = args.next().unwrap_or_else(|| usage()),
+            "--estimator" => estimator = args.next().unwrap_or_else(|| usage()).parse().unwrap_or_else(|e| fail(e)),
+            "--seat-logic" => {
+                seat_logic = match args.next().as_deref() {
+                    Some("on") => true,
+                    Some("off") => false,
+                    _ => usage(),
+                }
+            }
+            "--seeds" => seeds = args.next().and_then(|s| s.parse().ok()).filter(|&n| n > 0).unwrap_or_else(|| usage()),
             _ => usage(),
         }
     }
     let params = params_path.map_or(Ok(Params::default()), Params::load).unwrap_or_else(|e| fail(e));
     let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
+    let sensors = SensorConfig::resolve(&sensors_spec).unwrap_or_else(|e| fail(e));
+    let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
     let jobs: Vec<_> = Case::paper_cases()
         .into_iter()
         .flat_map(|case| PAPER_CONTROLLERS.map(move |kind| (case.clone(), kind)))
@@ -42,7 +65,14 @@ fn main() {
                 .iter()
                 .map(|(case, kind)| {
                     let (params, gains) = (&params, &gains);
-                    scope.spawn(move || case.run(*kind, params, gains, SimConfig::default()))
+                    scope.spawn(move || {
+                        let mut cycles = Vec::new();
+                        for seed in 0..seeds {
+                            let config = SimConfig { sensors, seed, ..SimConfig::default() };
+                            cycles.extend(case.run(*kind, params, gains, options, config)?);
+                        }
+                        Ok::<_, fvvha_plant::Error>(cycles)
+                    })
                 })
                 .collect();
             handles.into_iter().map(|h| h.join().expect("case thread")).collect()

@@ -134,6 +134,8 @@ pub struct CaseRow {
     pub overshoot_mm: f64,
     pub seating_velocity_m_s: f64,
     pub delay_deg: Option<f64>,
+    /// Worst late closing of the cycles \[ms\] (None if no cycle measured it).
+    pub late_closing_ms: Option<f64>,
 }
 
 impl CaseRow {
@@ -156,18 +158,20 @@ impl CaseRow {
             overshoot_mm: fold_max(|c| c.overshoot) * 1e3,
             seating_velocity_m_s: fold_max(|c| c.seating_velocity),
             delay_deg: (!delays.is_empty()).then(|| delays.iter().sum::<f64>() / delays.len() as f64),
+            late_closing_ms: cycles.iter().filter_map(|c| c.late_closing_ms).reduce(f64::max),
         }
     }
 
     /// The rows as a Markdown table (what `paper_cases` prints).
     pub fn table(rows: &[CaseRow]) -> String {
         let mut out = String::from(
-            "| case | rpm | lift mm | controller | max abs error mm | RMS error mm | overshoot mm | seating velocity m/s | delay deg CA |\n|---|---|---|---|---|---|---|---|---|\n",
+            "| case | rpm | lift mm | controller | max abs error mm | RMS error mm | overshoot mm | seating velocity m/s | delay deg CA | late closing ms |\n|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in rows {
             let delay = r.delay_deg.map_or("-".to_string(), |d| format!("{d:.2}"));
+            let late = r.late_closing_ms.map_or("-".to_string(), |ms| format!("{ms:.1}"));
             out += &format!(
-                "| {} | {:.0} | {:.0} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} |\n",
+                "| {} | {:.0} | {:.0} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
                 r.case,
                 r.rpm,
                 r.lift_mm,
@@ -176,7 +180,8 @@ impl CaseRow {
                 r.rms_error_mm,
                 r.overshoot_mm,
                 r.seating_velocity_m_s,
-                delay
+                delay,
+                late
             );
         }
         out

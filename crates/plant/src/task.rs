@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::cases::Case;
-use crate::control::{AnyController, ControllerGains, ControllerKind};
+use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
 use crate::metrics::CycleMetrics;
 use crate::ode::Method;
@@ -189,6 +189,9 @@ pub struct TaskConfig {
     /// distribution keeps the nominal plant itself.
     pub nominal_share: f64,
     pub sensors: SensorConfig,
+    /// The estimator and the seat logic of the analytic controller (default:
+    /// the readings as they are, no seat logic; `-v2`: [`ControllerOptions::v2`]).
+    pub controller_options: ControllerOptions,
     pub reward: RewardWeights,
     /// Overrides of the nominal parameters by name.
     pub params: BTreeMap<String, f64>,
@@ -226,6 +229,7 @@ impl Default for TaskConfig {
             randomize: BTreeMap::new(),
             nominal_share: 0.0,
             sensors: SensorConfig::default(),
+            controller_options: ControllerOptions::default(),
             reward: RewardWeights::default(),
             params: BTreeMap::new(),
             max_lift_error_mm: 10.0,
@@ -298,6 +302,7 @@ impl TaskConfig {
         }
         self.sensors.validate()?;
         self.gains.validate()?;
+        self.controller_options.estimator.validate()?;
         let nominal = self.nominal_params()?;
         for (name, &[lo, hi]) in &self.randomize {
             if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi) {
@@ -431,7 +436,8 @@ impl Task {
         rng: &mut Rng,
     ) -> Result<ClosedLoop> {
         let schedule = config.scenario.schedule(rng)?;
-        let controller = AnyController::new(config.baseline, nominal, &config.gains)?;
+        let controller =
+            AnyController::with_options(config.baseline, nominal, &config.gains, config.controller_options)?;
         let sim_config = SimConfig {
             method: config.method,
             substeps: config.substeps,

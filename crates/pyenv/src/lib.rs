@@ -516,13 +516,22 @@ fn valve_params(name: &str) -> PyResult<BTreeMap<&'static str, f64>> {
     guarded("valve_params", || Params::preset(name).map(|p| params_map(&p)).map_err(to_py))
 }
 
-/// The shipped gain set `set` ("printed" or "matched") for the valve file `valve`, as JSON.
+/// The shipped gain set `set` ("printed", "matched" or "noise-matched") for the valve file `valve`, as JSON.
 #[pyfunction]
 fn shipped_gains(set: &str, valve: &str) -> PyResult<String> {
     guarded("shipped_gains", || {
         let set: GainSet = set.parse().map_err(to_py)?;
         let gains = ControllerGains::shipped(set, valve).map_err(to_py)?;
         Ok(serde_json::to_string(&gains).expect("gains serialize"))
+    })
+}
+
+/// The sensors `spec` ("ideal", "default" or a sensor file, TOML), as JSON.
+#[pyfunction]
+fn sensors(spec: &str) -> PyResult<String> {
+    guarded("sensors", || {
+        let sensors = fvvha_plant::sensors::SensorConfig::resolve(spec).map_err(to_py)?;
+        Ok(serde_json::to_string(&sensors).expect("sensors serialize"))
     })
 }
 
@@ -810,6 +819,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(valve_params, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_gains, m)?)?;
     m.add_function(wrap_pyfunction!(load_gains, m)?)?;
+    m.add_function(wrap_pyfunction!(sensors, m)?)?;
     m.add_function(wrap_pyfunction!(validate_params, m)?)?;
     m.add_function(wrap_pyfunction!(plant_rhs, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;

@@ -128,7 +128,7 @@ pub struct Estimator {
     /// `lowpass`: the filter's weight per tick, 1 - exp(-2 pi f_c dt).
     weight: f64,
     /// The last estimate (`lowpass`: every channel; `model`: P_B^, P_D^).
-    estimate: Option<Readings>,
+    pub(crate) estimate: Option<Readings>,
 }
 
 impl Estimator {

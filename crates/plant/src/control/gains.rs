@@ -8,7 +8,13 @@
 //!   drain (docs/controllers.md, "The four valves at 12 mm").
 //! - `matched`: gains found for a valve by the tuning procedure of
 //!   [`crate::control::tuning`] (`examples/tune_gains.rs`), applied alike to
-//!   every controller. One file per shipped valve file in `gains/`.
+//!   every controller, with ideal sensors and the readings as they are (the
+//!   `-v1` environments). One file per shipped valve file in `gains/`.
+//! - `noise-matched`: the same procedure under the realistic sensors, with
+//!   the `model` estimator and the seat logic ([`TuningSetup::noisy`], the
+//!   `-v2` environments). One file per shipped valve file in `gains/noise-matched/`.
+//!
+//! [`TuningSetup::noisy`]: crate::control::tuning::TuningSetup::noisy
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -38,8 +44,11 @@ pub struct ControllerGains {
 pub enum GainSet {
     /// Paper Tables 3-4 and the paper's PID gains.
     Printed,
-    /// Matched to the valve by the tuning procedure (the default).
+    /// Matched to the valve by the tuning procedure on ideal sensors (the default).
     Matched,
+    /// Matched to the valve under the realistic sensors' noise (`-v2`).
+    #[serde(rename = "noise-matched")]
+    NoiseMatched,
 }
 
 impl GainSet {
@@ -47,17 +56,20 @@ impl GainSet {
         match self {
             Self::Printed => "printed",
             Self::Matched => "matched",
+            Self::NoiseMatched => "noise-matched",
         }
     }
+
+    pub const ALL: [GainSet; 3] = [Self::Printed, Self::Matched, Self::NoiseMatched];
 }
 
 impl std::str::FromStr for GainSet {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        [Self::Printed, Self::Matched].into_iter().find(|g| g.name() == s).ok_or_else(|| Error::InvalidChoice {
+        Self::ALL.into_iter().find(|g| g.name() == s).ok_or_else(|| Error::InvalidChoice {
             name: "gains",
             value: s.to_string(),
-            allowed: "\"printed\", \"matched\" or a gain file",
+            allowed: "\"printed\", \"matched\", \"noise-matched\" or a gain file",
         })
     }
 }
@@ -68,6 +80,10 @@ pub const MATCHED_GAIN_FILES: [(&str, &str); 4] = [
     ("ideal-valve", include_str!("../../gains/ideal-valve.toml")),
     ("slow-valve", include_str!("../../gains/slow-valve.toml")),
     ("fast-valve", include_str!("../../gains/fast-valve.toml")),
+];
+
+/// The noise-matched gain files, by the valve file they were tuned for.
+pub const NOISE_MATCHED_GAIN_FILES: &[(&str, &str)] = &[
 ];
 
 impl ControllerGains {
@@ -86,41 +102,41 @@ impl ControllerGains {
     /// The shipped set `set` for the shipped valve file `valve` (one of
     /// [`crate::params::VALVE_PRESETS`]); `printed` is the same for every valve.
     pub fn shipped(set: GainSet, valve: &str) -> Result<Self> {
-        match set {
-            GainSet::Printed => Ok(Self::printed()),
-            GainSet::Matched => {
-                let (_, text) =
-                    MATCHED_GAIN_FILES.iter().find(|(name, _)| *name == valve).ok_or_else(|| Error::InvalidChoice {
-                        name: "valve",
-                        value: valve.to_string(),
-                        allowed: "one of \"default-valve\", \"ideal-valve\", \"slow-valve\", \"fast-valve\"",
-                    })?;
-                Self::from_toml(text, &format!("gains/{valve}.toml"))
-            }
-        }
+        let (files, folder): (&[(&str, &str)], &str) = match set {
+            GainSet::Printed => return Ok(Self::printed()),
+            GainSet::Matched => (&MATCHED_GAIN_FILES, "gains"),
+            GainSet::NoiseMatched => (NOISE_MATCHED_GAIN_FILES, "gains/noise-matched"),
+        };
+        let (_, text) = files.iter().find(|(name, _)| *name == valve).ok_or_else(|| Error::InvalidChoice {
+            name: "valve",
+            value: valve.to_string(),
+            allowed: "one of \"default-valve\", \"ideal-valve\", \"slow-valve\", \"fast-valve\"",
+        })?;
+        Self::from_toml(text, &format!("{folder}/{valve}.toml"))
     }
 
-    /// The matched gains of the shipped valve file whose parameters equal
+    /// The set `set` of the shipped valve file whose parameters equal
     /// `params`; other parameters have no shipped match (run `tune_gains`).
-    pub fn matched_for(params: &Params) -> Result<Self> {
+    pub fn matched_for(set: GainSet, params: &Params) -> Result<Self> {
         let valve = crate::params::VALVE_PRESETS
             .iter()
             .map(|(name, _)| *name)
             .find(|name| Params::preset(name).is_ok_and(|preset| preset == *params))
             .ok_or_else(|| Error::InvalidChoice {
                 name: "gains",
-                value: "matched".into(),
+                value: set.name().into(),
                 allowed: "a gain file for these parameters: matched gains ship only for the parameter files in \
                           crates/plant/params/ (make your own with the tune_gains example)",
             })?;
-        Self::shipped(GainSet::Matched, valve)
+        Self::shipped(set, valve)
     }
 
-    /// `printed`, `matched` (for `params`, see [`Self::matched_for`]) or a gain file path.
+    /// `printed`, `matched`, `noise-matched` (for `params`, see
+    /// [`Self::matched_for`]) or a gain file path.
     pub fn resolve(spec: &str, params: &Params) -> Result<Self> {
         match spec.parse::<GainSet>() {
             Ok(GainSet::Printed) => Ok(Self::printed()),
-            Ok(GainSet::Matched) => Self::matched_for(params),
+            Ok(set) => Self::matched_for(set, params),
             Err(_) if Path::new(spec).is_file() => Self::load(spec),
             Err(e) => Err(e),
         }

@@ -49,6 +49,12 @@ pub struct IlcSettings {
     pub learning_gain: f64,
     /// Time constant of the zero-phase Q-filter \[deg CA\]. Allowed 0.01..=90.
     pub q_filter_deg: f64,
+    /// Landing share s: on the closing ramp, below s times the maximum lift,
+    /// the feed-forward fades out in proportion to x_1d / (s x_1d,max), so
+    /// the last part of the closing is BIF's own, whose lag lands the valve
+    /// softly. Allowed 0..=1; 0 (the default) learns the whole ramp.
+    #[serde(default)]
+    pub landing_share: f64,
 }
 
 impl IlcSettings {
@@ -66,6 +72,7 @@ impl IlcSettings {
             lead_ticks: (t_v / p.control_period()).clamp(0.0, 500.0),
             learning_gain: (per_metre * MM).clamp(0.0, 20.0),
             q_filter_deg: 5.0,
+            landing_share: 0.0,
         }
     }
 
@@ -74,6 +81,7 @@ impl IlcSettings {
             ("ilc.lead_ticks", self.lead_ticks, 0.0, 500.0, "finite, 0 to 500 ticks"),
             ("ilc.learning_gain", self.learning_gain, 0.0, 20.0, "finite, 0 to 20 opening units per mm"),
             ("ilc.q_filter_deg", self.q_filter_deg, 0.01, 90.0, "finite, 0.01 to 90 deg CA"),
+            ("ilc.landing_share", self.landing_share, 0.0, 1.0, "finite, 0 to 1"),
         ];
         for (name, value, lo, hi, allowed) in fields {
             if !(value.is_finite() && (lo..=hi).contains(&value)) {
@@ -163,10 +171,15 @@ impl Ilc {
         }
         zero_phase_low_pass(&mut self.feedforward, BIN_DEG / self.settings.q_filter_deg);
         // The filter spreads the feed-forward past the open event; where x_1d = 0
-        // it would push a seated valve onto its seat (or off it), so it is cut there.
+        // it would push a seated valve onto its seat (or off it), so it is cut
+        // there, and faded out over the landing share of the closing ramp.
+        let fade_below = self.settings.landing_share * finished.spec.max_lift;
         for (i, u) in self.feedforward.iter_mut().enumerate() {
-            if finished.spec.sample((i as f64 + 0.5) * BIN_DEG).lift <= 0.0 {
+            let reference = finished.spec.sample((i as f64 + 0.5) * BIN_DEG);
+            if reference.lift <= 0.0 {
                 *u = 0.0;
+            } else if reference.velocity < 0.0 && reference.lift < fade_below {
+                *u *= reference.lift / fade_below;
             }
         }
         self.clear_record();
@@ -247,7 +260,7 @@ mod tests {
     fn learning_adds_the_led_error_and_reset_forgets() {
         let schedule = LiftSchedule::steady(crate::CycleSpec::paper(1200.0, 0.012)).unwrap();
         let dt = 2e-5;
-        let settings = IlcSettings { lead_ticks: 0.0, learning_gain: 0.5, q_filter_deg: 0.01 };
+        let settings = IlcSettings { lead_ticks: 0.0, learning_gain: 0.5, q_filter_deg: 0.01, landing_share: 0.0 };
         let mut ilc = Ilc::new(settings, dt).unwrap();
         // A valve that never moves: the error is the reference itself.
         let period_ticks = (schedule.cycles()[0].period() / dt).round() as usize;

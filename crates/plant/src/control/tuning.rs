@@ -22,8 +22,22 @@
 //!   [`NOT_LANDED_PENALTY_MM`] (graded by its error, so the search can leave
 //!   such gains); a run that fails numerically scores [`FAILED_COST_MM`].
 //!
-//! Everything is deterministic (ideal sensors, fixed start, no random draws),
-//! so the same valve file gives the same gains.
+//! Two setups ([`TuningSetup`]), the same search for both:
+//! - [`TuningSetup::ideal`] (the `matched` gain files of the `-v1`
+//!   environments): ideal sensors, the paper's controllers (readings as they
+//!   are), one scored cycle.
+//! - [`TuningSetup::noisy`] (the `noise-matched` files of `-v2`): the
+//!   realistic sensors ([`SensorConfig::realistic`]) on [`NOISE_SEEDS`] fixed
+//!   noise seeds, the `-v2` controller options (the `model` estimator, the
+//!   seat logic; [`ControllerOptions::v2`]), the worst of [`NOISY_SCORED_CYCLES`]
+//!   scored cycles per seed, and a late-closing term:
+//!   [`LATE_CLOSING_PENALTY_MM_PER_MS`] per ms that the valve stays off its
+//!   seat after the reference closed, beyond [`LATE_CLOSING_LIMIT_MS`].
+//!   BIF+ILC searches its landing share as a fourth setting there, from
+//!   [`NOISY_ILC_LANDING_SHARE`].
+//!
+//! Everything is deterministic (fixed noise seeds, fixed start), so the same
+//! valve file gives the same gains.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -34,11 +48,13 @@ use super::backstepping::BacksteppingGains;
 use super::gains::{valve_lag, ControllerGains};
 use super::ilc::IlcSettings;
 use super::pid::PidGains;
-use super::{AnyController, ControllerKind};
+use super::{AnyController, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
 use crate::params::Params;
 use crate::plant::Model;
+use crate::metrics::CycleMetrics;
 use crate::reference::{CycleSpec, LiftSchedule};
+use crate::sensors::SensorConfig;
 use crate::sim::{ClosedLoop, SimConfig};
 
 /// Settling cycles before the scored one.
@@ -59,6 +75,71 @@ pub const ITERATIONS: u64 = 100;
 pub const ROUNDS: u32 = 2;
 /// Nelder-Mead iterations of the ILC settings, in one round (each evaluation runs 30 cycles).
 pub const ILC_ITERATIONS: u64 = 40;
+/// Noise seeds of [`TuningSetup::noisy`] (0, 1, 2).
+pub const NOISE_SEEDS: u64 = 3;
+/// Scored cycles per seed of [`TuningSetup::noisy`], after the settling ones.
+pub const NOISY_SCORED_CYCLES: u64 = 2;
+/// Late closing the objective tolerates \[ms\]: about BIF's on ideal sensors
+/// at 12 mm and 1200 r/min (8 ms).
+pub const LATE_CLOSING_LIMIT_MS: f64 = 5.0;
+/// Penalty per ms of late closing above [`LATE_CLOSING_LIMIT_MS`] \[mm of
+/// error\]: 10 ms more cost as much as 1 mm of tracking error.
+pub const LATE_CLOSING_PENALTY_MM_PER_MS: f64 = 0.1;
+
+/// Start of the landing-share search of [`TuningSetup::noisy`] (assumed: the
+/// last third of the closing ramp left to BIF).
+pub const NOISY_ILC_LANDING_SHARE: f64 = 0.3;
+
+/// What the objective simulates and scores, beyond the controller's gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TuningSetup {
+    pub sensors: SensorConfig,
+    /// The estimator and seat logic of every controller tuned.
+    pub options: ControllerOptions,
+    /// Noise seeds 0..noise_seeds, each a run of every scenario.
+    pub noise_seeds: u64,
+    /// Cycles scored per run (the worst counts), after the settling ones.
+    pub scored_cycles: u64,
+    /// \[mm per ms\] of late closing above [`LATE_CLOSING_LIMIT_MS`].
+    pub late_closing_penalty: f64,
+    /// BIF+ILC: the start of a search of its landing share
+    /// ([`IlcSettings::landing_share`]), or None to keep it at 0.
+    pub ilc_landing_share: Option<f64>,
+}
+
+impl TuningSetup {
+    /// Ideal sensors and the paper's controllers (the `matched` gain files).
+    pub fn ideal() -> Self {
+        Self {
+            sensors: SensorConfig::ideal(),
+            options: ControllerOptions::default(),
+            noise_seeds: 1,
+            scored_cycles: 1,
+            late_closing_penalty: 0.0,
+            ilc_landing_share: None,
+        }
+    }
+
+    /// The `-v2` sensors and controller options (the `noise-matched` gain files).
+    pub fn noisy() -> Self {
+        Self {
+            sensors: SensorConfig::realistic(),
+            options: ControllerOptions::v2(),
+            noise_seeds: NOISE_SEEDS,
+            scored_cycles: NOISY_SCORED_CYCLES,
+            late_closing_penalty: LATE_CLOSING_PENALTY_MM_PER_MS,
+            ilc_landing_share: Some(NOISY_ILC_LANDING_SHARE),
+        }
+    }
+
+    /// The objective's cost of one scored cycle \[mm\] (module docs).
+    pub fn cycle_cost(&self, cycle: &CycleMetrics) -> f64 {
+        let excess = (cycle.seating_velocity - SEATING_LIMIT).max(0.0);
+        let not_landed = if cycle.landed { 0.0 } else { NOT_LANDED_PENALTY_MM };
+        let late = cycle.late_closing_ms.map_or(0.0, |ms| (ms - LATE_CLOSING_LIMIT_MS).max(0.0));
+        cycle.max_abs_error * 1e3 + SEATING_PENALTY_MM_PER_M_S * excess + not_landed + self.late_closing_penalty * late
+    }
+}
 
 /// The tuning scenarios: case 1 at 12, 10, 8, 5 mm and case 2.
 pub fn tuning_cycles() -> [CycleSpec; 5] {
@@ -71,13 +152,14 @@ pub fn tuning_cycles() -> [CycleSpec; 5] {
     ]
 }
 
-/// The objective for one controller on one plant (nominal = true, ideal sensors).
+/// The objective for one controller on one plant (nominal = true).
 #[derive(Debug, Clone)]
 pub struct TuningObjective {
     pub params: Params,
     pub kind: ControllerKind,
     /// The gains not being searched (BIF's for BIF+ILC).
     pub base: ControllerGains,
+    pub setup: TuningSetup,
 }
 
 impl TuningObjective {
@@ -85,7 +167,8 @@ impl TuningObjective {
     pub fn dimension(&self) -> usize {
         match self.kind {
             ControllerKind::Bif => 4,
-            ControllerKind::NoBif | ControllerKind::Pid | ControllerKind::BifIlc => 3,
+            ControllerKind::BifIlc => 3 + usize::from(self.setup.ilc_landing_share.is_some()),
+            ControllerKind::NoBif | ControllerKind::Pid => 3,
             ControllerKind::None => 0,
         }
     }
@@ -115,7 +198,9 @@ impl TuningObjective {
             ControllerKind::Pid => vec![kp, ki, kd],
             ControllerKind::BifIlc => {
                 let rules = IlcSettings::from_rules(p);
-                vec![rules.lead_ticks, rules.learning_gain, rules.q_filter_deg]
+                let mut start = vec![rules.lead_ticks, rules.learning_gain, rules.q_filter_deg];
+                start.extend(self.setup.ilc_landing_share);
+                start
             }
             ControllerKind::None => vec![],
         };
@@ -145,6 +230,7 @@ impl TuningObjective {
                     lead_ticks: g[0].clamp(0.0, 500.0),
                     learning_gain: g[1].clamp(0.0, 20.0),
                     q_filter_deg: g[2].clamp(0.01, 90.0),
+                    landing_share: g.get(3).map_or(0.0, |share| share.clamp(0.0, 1.0)),
                 }
             }
             ControllerKind::None => {}
@@ -152,36 +238,38 @@ impl TuningObjective {
         out
     }
 
-    /// Cycles run per scenario; the last is scored.
+    /// Cycles run per scenario; the last [`TuningSetup::scored_cycles`] are scored.
     pub fn cycles(&self) -> u64 {
         if self.kind == ControllerKind::BifIlc {
             ILC_LEARNING_CYCLES
         } else {
-            SCORE_AFTER_CYCLES + 1
+            SCORE_AFTER_CYCLES + self.setup.scored_cycles
         }
     }
 
-    /// The objective \[mm\] of a gain set: worst scenario cost (module docs).
+    /// The objective \[mm\] of a gain set: the worst cost over the
+    /// scenarios, noise seeds and scored cycles (module docs).
     pub fn evaluate(&self, gains: &ControllerGains) -> f64 {
-        let scenarios = tuning_cycles();
+        let runs: Vec<(CycleSpec, u64)> =
+            tuning_cycles().into_iter().flat_map(|spec| (0..self.setup.noise_seeds).map(move |seed| (spec, seed))).collect();
         let costs: Vec<f64> = std::thread::scope(|scope| {
             let handles: Vec<_> =
-                scenarios.iter().map(|&spec| scope.spawn(move || self.scenario_cost(gains, spec))).collect();
+                runs.iter().map(|&(spec, seed)| scope.spawn(move || self.run_cost(gains, spec, seed))).collect();
             handles.into_iter().map(|h| h.join().unwrap_or(FAILED_COST_MM)).collect()
         });
         costs.into_iter().fold(0.0, f64::max)
     }
 
-    fn scenario_cost(&self, gains: &ControllerGains, spec: CycleSpec) -> f64 {
+    fn run_cost(&self, gains: &ControllerGains, spec: CycleSpec, seed: u64) -> f64 {
         let run = || -> Result<f64> {
-            let controller = AnyController::new(self.kind, self.params, gains)?;
+            let controller = AnyController::with_options(self.kind, self.params, gains, self.setup.options)?;
             let schedule = LiftSchedule::steady(spec)?;
-            let mut sim = ClosedLoop::new(self.params, controller, schedule, SimConfig::default())?;
+            let config = SimConfig { sensors: self.setup.sensors, seed, ..SimConfig::default() };
+            let mut sim = ClosedLoop::new(self.params, controller, schedule, config)?;
             let cycles = sim.run_cycles(self.cycles(), None)?;
-            let last = cycles.last().ok_or_else(|| Error::Config("no cycle completed".into()))?;
-            let excess = (last.seating_velocity - SEATING_LIMIT).max(0.0);
-            let not_landed = if last.landed { 0.0 } else { NOT_LANDED_PENALTY_MM };
-            Ok(last.max_abs_error * 1e3 + SEATING_PENALTY_MM_PER_M_S * excess + not_landed)
+            let scored = cycles.len().saturating_sub(self.setup.scored_cycles as usize);
+            let worst = cycles[scored..].iter().map(|c| self.setup.cycle_cost(c)).reduce(f64::max);
+            worst.ok_or_else(|| Error::Config("no cycle completed".into()))
         };
         run().map_or(FAILED_COST_MM, |cost| cost.min(FAILED_COST_MM))
     }
@@ -253,10 +341,14 @@ pub struct TuningResult {
     pub evaluations: u64,
 }
 
-/// The whole procedure for one valve: BIF, noBIF and PID from the printed
-/// set's structure with the same search, then BIF+ILC's learning law on the
-/// tuned BIF. `report` receives each controller's result as it finishes.
-pub fn tune_all(params: Params, mut report: impl FnMut(ControllerKind, &TuningResult)) -> Result<ControllerGains> {
+/// The whole procedure for one valve in `setup`: BIF, noBIF and PID from the
+/// printed set's structure with the same search, then BIF+ILC's learning law
+/// on the tuned BIF. `report` receives each controller's result as it finishes.
+pub fn tune_all(
+    params: Params,
+    setup: TuningSetup,
+    mut report: impl FnMut(ControllerKind, &TuningResult),
+) -> Result<ControllerGains> {
     params.validate()?;
     let mut gains = ControllerGains::printed();
     gains.ilc = IlcSettings::from_rules(&params);
@@ -266,7 +358,7 @@ pub fn tune_all(params: Params, mut report: impl FnMut(ControllerKind, &TuningRe
         (ControllerKind::Pid, ROUNDS, ITERATIONS),
         (ControllerKind::BifIlc, 1, ILC_ITERATIONS),
     ] {
-        let result = TuningObjective { params, kind, base: gains }.search(rounds, iterations)?;
+        let result = TuningObjective { params, kind, base: gains, setup }.search(rounds, iterations)?;
         report(kind, &result);
         gains = result.gains;
     }
@@ -281,7 +373,12 @@ mod tests {
     fn the_rate_rule_start_puts_the_loops_at_their_rates() {
         let p = Params::default();
         let t_v = valve_lag(&p);
-        let objective = TuningObjective { params: p, kind: ControllerKind::Bif, base: ControllerGains::printed() };
+        let objective = TuningObjective {
+            params: p,
+            kind: ControllerKind::Bif,
+            base: ControllerGains::printed(),
+            setup: TuningSetup::ideal(),
+        };
         let g = objective.gains(&objective.start()).bif;
         assert!((g.k1 * t_v - 0.4).abs() < 1e-9);
         let lambda_v = p.a_c * (g.k2s1 + g.k2s2) * 1e6 / p.m;
@@ -293,7 +390,12 @@ mod tests {
     #[test]
     fn the_objective_ranks_chattering_printed_gains_far_below_the_start() {
         let p = Params::default();
-        let objective = TuningObjective { params: p, kind: ControllerKind::Bif, base: ControllerGains::printed() };
+        let objective = TuningObjective {
+            params: p,
+            kind: ControllerKind::Bif,
+            base: ControllerGains::printed(),
+            setup: TuningSetup::ideal(),
+        };
         let start = objective.evaluate(&objective.gains(&objective.start()));
         let printed = objective.evaluate(&ControllerGains::printed());
         assert!(start < printed, "start {start} mm, printed {printed} mm");
