@@ -250,11 +250,12 @@ mod tests {
         let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
         let mut acc = CycleAccumulator::new(schedule.cycle_at(0.0));
         let dt = 2e-5;
-        let mut closed_at = None;
+        let (mut opened, mut closed_at) = (false, None);
         for k in 1..=5000 {
             let t = k as f64 * dt;
             let reference = schedule.sample(t).lift;
-            if reference == 0.0 && k > 100 && closed_at.is_none() {
+            opened |= reference > 0.0;
+            if opened && reference == 0.0 && closed_at.is_none() {
                 closed_at = Some(t);
             }
             acc.observe(t, 1e-3, reference, 0.0, None);

@@ -35,6 +35,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
+use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
 use fvvha_plant::params::{FieldInfo, FIELDS, VALVE_PRESETS};
 use fvvha_plant::reference::CycleSpec;
 use fvvha_plant::sensors::{Channel, SensorConfig};
@@ -238,6 +239,20 @@ fn decode_sensors(r: &mut Reader) -> SensorConfig {
     SensorConfig { lift: channel(1e-5), p_b: channel(1e4), p_c: channel(1e4), p_d: channel(1e4), spool: channel(0.05) }
 }
 
+/// The estimator and seat logic: usually the defaults, sometimes any kind
+/// with settings mostly in range.
+fn decode_options(r: &mut Reader) -> ControllerOptions {
+    if r.u8() % 2 == 0 {
+        return ControllerOptions::default();
+    }
+    let estimator = EstimatorConfig {
+        kind: r.pick(&EstimatorKind::ALL),
+        cutoff_hz: r.number(1.0, 25_000.0),
+        pressure_correction: r.number(0.0, 1e6),
+    };
+    ControllerOptions { estimator, seat_logic: r.bit() }
+}
+
 fn decode_rpm(r: &mut Reader) -> f64 {
     match r.u8() % 8 {
         0 => r.raw(),
@@ -367,7 +382,9 @@ fn closed_loop_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
     };
     // Fewer ticks with many substeps, so that every case stays short.
     let budget = if config.substeps > 64 { 40 } else { 50 + usize::from(r.u16() % 351) };
-    let built = AnyController::new(kind, nominal, &gains).and_then(|c| ClosedLoop::new(p, c, schedule, config));
+    let options = decode_options(r);
+    let built =
+        AnyController::with_options(kind, nominal, &gains, options).and_then(|c| ClosedLoop::new(p, c, schedule, config));
     let mut sim = match built {
         Ok(sim) => sim,
         Err(_) => {
@@ -462,6 +479,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         randomize,
         nominal_share: number(r, 0.0, 1.0),
         sensors: if arbitrary { decode_sensors(r) } else { SensorConfig::default() },
+        controller_options: decode_options(r),
         reward: if r.u8() % 4 == 0 {
             RewardWeights { tracking: number(r, 0.0, 1e6), effort: number(r, 0.0, 1e6), seating: number(r, 0.0, 1e6) }
         } else {

@@ -7,7 +7,7 @@
 use std::sync::OnceLock;
 
 use fvvha_plant::cases::Case;
-use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
+use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, GainSet, Params, SimConfig};
 

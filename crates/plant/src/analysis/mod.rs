@@ -1,7 +1,7 @@
 //! Small-signal stability of the closed loop: the discrete-time
 //! linearization of one 20 us control tick (plant eqs. 1-17 and 22, valve lag
-//! and dead band, observer eq. 23, backstepping eqs. 24-54) at an operating
-//! point of a cycle, and its eigenvalues.
+//! and dead band, the controllers' estimator, observer eq. 23, backstepping
+//! eqs. 24-54) at an operating point of a cycle, and its eigenvalues.
 //!
 //! - [`pack_state`] / [`unpack_state`] turn the complete dynamic state of a
 //!   [`ClosedLoop`](crate::ClosedLoop) into one vector x and back
@@ -10,9 +10,23 @@
 //!   loop by central differences into a [`Linearization`]; its spectral
 //!   radius below 1 means small deviations decay from tick to tick with the
 //!   loop frozen at that state.
-//! - [`operating_points`] snapshots a loop at the [`CyclePoint`]s of a case-1
-//!   cycle; [`with_gains`] puts the BIF or noBIF gains of a
-//!   [`ControllerGains`](crate::ControllerGains) into a snapshot.
+//! - [`case_loop`] builds the case-1 loop of the paper's controllers,
+//!   [`case_loop_with`] that of controllers with an estimator and the seat
+//!   logic ([`ControllerOptions`](crate::control::ControllerOptions), e.g.
+//!   the `-v2` ones); [`operating_points`] snapshots a loop at the
+//!   [`CyclePoint`]s of a case-1 cycle; [`with_gains`] puts the BIF or noBIF
+//!   gains of a [`ControllerGains`](crate::ControllerGains) into a snapshot.
+//!
+//! # Estimator and sensors
+//!
+//! The estimator's states (`model`: P_B^ and P_D^; `lowpass`: its filtered
+//! channels) are part of x like the observer's. The sensors stay ideal, also
+//! for the `-v2` options, whose environments read noisy sensors: noise is an
+//! input of the loop, added to the readings, not a state (x and the tick map
+//! are those of the noise-free loop), and quantization would make the tick
+//! piecewise constant (no Jacobian at all).
+//! What the estimator does against noise is measured by simulation (the
+//! `noise` example), not here.
 //!
 //! # Small-signal loop, saturations removed
 //!
@@ -62,5 +76,7 @@ mod tests;
 
 pub use linearize::{linearize_tick, linearize_tick_with_step, without_stops, Linearization, UNSATURATED_SPOOL_LIMIT};
 pub use nalgebra::Complex;
-pub use operating::{case_loop, operating_points, with_gains, CyclePoint, CASE_CYCLE, CASE_MAX_LIFT, CASE_RPM};
+pub use operating::{
+    case_loop, case_loop_with, operating_points, with_gains, CyclePoint, CASE_CYCLE, CASE_MAX_LIFT, CASE_RPM,
+};
 pub use state::{pack_state, state_layout, unpack_state, StateEntry};

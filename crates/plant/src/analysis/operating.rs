@@ -1,7 +1,7 @@
 //! Operating points on a cycle of the paper's case 1 (1200 r/min, 12 mm),
 //! and the controller under test put into a snapshot there.
 
-use crate::control::{AnyController, ControllerGains, ControllerKind};
+use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
 use crate::params::Params;
 use crate::reference::{deg_per_second, CycleSpec, LiftSchedule};
@@ -52,10 +52,24 @@ impl CyclePoint {
 
 /// The closed loop of case 1 (steady 1200 r/min, 12 mm cycles, default
 /// simulation settings: RK4, ideal sensors) on plant `params`, with
-/// controller `kind` of `gains` on the same parameters as nominal.
+/// controller `kind` of `gains` on the same parameters as nominal, reading
+/// the sensors as they are (the paper's controller).
 pub fn case_loop(params: Params, kind: ControllerKind, gains: &ControllerGains) -> Result<ClosedLoop> {
+    case_loop_with(params, kind, gains, ControllerOptions::default())
+}
+
+/// As [`case_loop`], with the estimator and the seat logic of `options`
+/// (e.g. [`ControllerOptions::v2`]). The sensors stay ideal: their noise is
+/// an input of the loop, not a state, and the linearization needs a
+/// deterministic tick (module doc of [`crate::analysis`]).
+pub fn case_loop_with(
+    params: Params,
+    kind: ControllerKind,
+    gains: &ControllerGains,
+    options: ControllerOptions,
+) -> Result<ClosedLoop> {
     let schedule = LiftSchedule::steady(CycleSpec::paper(CASE_RPM, CASE_MAX_LIFT))?;
-    let controller = AnyController::new(kind, params, gains)?;
+    let controller = AnyController::with_options(kind, params, gains, options)?;
     ClosedLoop::new(params, controller, schedule, SimConfig::default())
 }
 
@@ -86,9 +100,11 @@ pub fn operating_points(trajectory: &ClosedLoop) -> Result<[(CyclePoint, ClosedL
 
 /// A copy of `snapshot` whose backstepping controller is `kind` (BIF or
 /// noBIF) with its gains from `gains` (`gains.bif` or `gains.nobif`);
-/// plant, valve, observer, e_f and measured delay stay as they were. Errors
-/// if `kind` is not BIF or noBIF or the snapshot's controller is not
-/// backstepping.
+/// plant, valve, observer, estimator, e_f and measured delay stay as they
+/// were, and so do the estimator kind and the seat logic the snapshot was
+/// built with ([`case_loop_with`]): the gains under test read through the
+/// same estimator as the trajectory. Errors if `kind` is not BIF or noBIF
+/// or the snapshot's controller is not backstepping.
 pub fn with_gains(snapshot: &ClosedLoop, kind: ControllerKind, gains: &ControllerGains) -> Result<ClosedLoop> {
     let (backstepping_gains, integral_flow) = match kind {
         ControllerKind::Bif => (gains.bif, true),

@@ -1,8 +1,12 @@
 use nalgebra::Matrix2;
 
 use super::*;
-use crate::control::{AnyController, BacksteppingGains, ControllerGains, ControllerKind, GainSet};
+use crate::control::{
+    AnyController, BacksteppingGains, ControllerGains, ControllerKind, ControllerOptions, EstimatorConfig,
+    EstimatorKind, GainSet,
+};
 use crate::params::Params;
+use crate::sensors::Readings;
 use crate::sim::ClosedLoop;
 
 /// The default valve file: 0.3 ms dead time, 200 Hz spool.
@@ -199,5 +203,138 @@ fn matched_bif_is_stable_on_the_default_valve_but_for_e_f_at_the_opening() {
         assert!(eigenvalues[1].norm() < 1.0, "{point:?}: second mode {}", eigenvalues[1]);
         let bound = if point == CyclePoint::Opening { 1.0 + 1e-4 } else { 1.0 + 1e-6 };
         assert!(lin.spectral_radius() < bound, "{point:?}: {}", lin.spectral_radius());
+    }
+}
+
+/// Where the observer's six entries end in the layout of a backstepping loop
+/// on the default valve (plant 6, 15 pending commands, 3 more valve states).
+const OBSERVER_END: usize = 6 + 15 + 3 + 6;
+
+fn names(sim: &ClosedLoop) -> Vec<String> {
+    state_layout(sim).into_iter().map(|e| e.name).collect()
+}
+
+/// The case-1 loop of `kind` with the matched gains, the estimator `kind` of
+/// `estimator` and the seat logic as `seat_logic` says, run for `ticks`.
+fn estimator_loop(kind: ControllerKind, estimator: EstimatorKind, seat_logic: bool, ticks: u64) -> ClosedLoop {
+    let p = Params::preset(DEFAULT_VALVE).unwrap();
+    let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
+    let mut sim = case_loop_with(p, kind, &matched(DEFAULT_VALVE), options).unwrap();
+    sim.run(ticks, None).unwrap();
+    sim
+}
+
+fn estimate(sim: &ClosedLoop) -> Option<Readings> {
+    match sim.controller() {
+        AnyController::Pid(p) => p.estimator.estimate,
+        other => other.as_backstepping().unwrap().estimator.estimate,
+    }
+}
+
+/// The model estimator adds P_B^ and P_D^ after the observer, and nothing
+/// else; `lowpass` adds its five channels, for PID the lift alone. Every
+/// layout round-trips, and a fresh loop has the layout of a running one.
+#[test]
+fn the_estimator_states_join_the_layout_after_the_observer() {
+    let measured = names(&estimator_loop(ControllerKind::Bif, EstimatorKind::Measured, false, 10));
+    let v2 = estimator_loop(ControllerKind::Bif, EstimatorKind::Model, true, 10);
+    let with_model = names(&v2);
+    assert_eq!(with_model.len(), measured.len() + 2);
+    assert_eq!(with_model[OBSERVER_END - 1], "observer.matched_disturbance");
+    assert_eq!(with_model[OBSERVER_END..OBSERVER_END + 2], ["estimator.p_b", "estimator.p_d"]);
+    let mut others = with_model.clone();
+    others.drain(OBSERVER_END..OBSERVER_END + 2);
+    assert_eq!(others, measured);
+
+    let x = pack_state(&v2);
+    let mut copy = v2.clone();
+    unpack_state(&mut copy, &x).unwrap();
+    assert_eq!(copy, v2);
+    let mut moved = x.clone();
+    moved[OBSERVER_END] += 1e3;
+    moved[OBSERVER_END + 1] -= 1e3;
+    unpack_state(&mut copy, &moved).unwrap();
+    let (before, after) = (estimate(&v2).unwrap(), estimate(&copy).unwrap());
+    assert_eq!((after.p_b, after.p_d), (before.p_b + 1e3, before.p_d - 1e3));
+    assert_eq!(pack_state(&copy), moved);
+
+    // Before the first tick: the same layout, P^ packed at P_l (where the
+    // first tick starts), and no estimate made up by unpacking.
+    let fresh = estimator_loop(ControllerKind::Bif, EstimatorKind::Model, true, 0);
+    assert_eq!(names(&fresh), with_model);
+    let x0 = pack_state(&fresh);
+    let p_l = fresh.params().p_l;
+    assert_eq!((x0[OBSERVER_END], x0[OBSERVER_END + 1]), (p_l, p_l));
+    let mut copy = fresh.clone();
+    unpack_state(&mut copy, &x0.add_scalar(1.0)).unwrap();
+    assert_eq!(estimate(&copy), None);
+
+    let lowpass = estimator_loop(ControllerKind::Bif, EstimatorKind::Lowpass, false, 10);
+    let channels = ["lift", "p_b", "p_c", "p_d", "spool"].map(|c| format!("estimator.{c}"));
+    assert_eq!(names(&lowpass)[OBSERVER_END..OBSERVER_END + 5], channels);
+    assert_eq!(names(&lowpass).len(), measured.len() + 5);
+    let pid_lowpass = estimator_loop(ControllerKind::Pid, EstimatorKind::Lowpass, false, 10);
+    let pid_names = names(&pid_lowpass);
+    assert_eq!(pid_names[pid_names.len() - 2..], ["pid.previous_error", "estimator.lift"]);
+    let pid_model = estimator_loop(ControllerKind::Pid, EstimatorKind::Model, false, 10);
+    assert_eq!(names(&pid_model).last().unwrap(), "pid.previous_error", "PID's model estimator passes the lift");
+    for looped in [&lowpass, &pid_lowpass, &pid_model] {
+        let mut copy = looped.clone();
+        unpack_state(&mut copy, &pack_state(looped)).unwrap();
+        assert_eq!(&copy, looped);
+    }
+}
+
+/// BIF with the `-v2` options (the model estimator and the seat logic) and
+/// the matched gains on the default valve, at the points of its own
+/// trajectory (not clamped there).
+///
+/// The estimator's own block is stable at every point: its backward-Euler
+/// step x = x0 + dt (f(x) + L (y - x)) has dx/dx0 = 1 / (1 + dt (L - f'(x)))
+/// in (0, 1) for any port stiffness f' < 0 (central differences reproduce
+/// it to about 1e-7), and B and D do not couple.
+///
+/// The whole loop has no eigenvalue outside 1 + 1e-6 at top and closing,
+/// and every mode but e_f's inside the unit circle there. At the opening it
+/// does not hold. Measured with `gains/default-valve.toml` (tuned for the
+/// readings as they are): spectral radius at opening 1.000649, a complex pair
+/// at 200 Hz (the spool's natural frequency) growing at 32 1/s, then e_f at
+/// 1.0000148; at top 1 + 4e-16 (e_f; next 0.99995); at closing 1.00000025
+/// (e_f; next 0.99948). The pair is the estimator's doing: the same opening
+/// state read through `measured` has radius 1.0000148 (e_f; noBIF 0.99994),
+/// and the `-v1` trajectory's opening state read through `model` has
+/// 1.00039 (noBIF 1.00046). The estimator's diagonal entries there are 0.21
+/// (P_B^) and 0.39 (P_D^), at top 0.047 and 0.069, at closing 0.25 and 0.44.
+#[test]
+fn v2_bif_estimator_is_stable_and_the_loop_is_at_top_and_closing() {
+    let p = Params::preset(DEFAULT_VALVE).unwrap();
+    let trajectory = case_loop_with(p, ControllerKind::Bif, &matched(DEFAULT_VALVE), ControllerOptions::v2()).unwrap();
+    let dt = p.control_period();
+    for (point, sim) in operating_points(&trajectory).unwrap() {
+        let lin = linearize_tick(&sim).unwrap();
+        assert!(!lin.saturated, "{point:?}: the trajectory is clamped");
+        let b = sim.controller().as_backstepping().unwrap();
+        let (p_c, velocity, l) = (sim.state().p_c, b.observer().velocity, b.estimator.config.pressure_correction);
+        let mut next = sim.clone();
+        next.tick(0.0).unwrap();
+        let x = estimate(&next).unwrap();
+        let (i_b, i_d) = (entry(&lin, "estimator.p_b"), entry(&lin, "estimator.p_d"));
+        for (i, slope) in [
+            (i_b, b.nominal.chamber_b_rate(x.p_b, p_c, velocity).1),
+            (i_d, b.nominal.chamber_d_rate(x.p_d, p_c, velocity).1),
+        ] {
+            let (got, want) = (lin.jacobian[(i, i)], 1.0 / (1.0 + dt * (l - slope)));
+            assert!(
+                got > 0.0 && got < 1.0 && (got - want).abs() < 1e-6 * want,
+                "{point:?} {}: {got} vs {want}",
+                lin.names[i]
+            );
+        }
+        assert_eq!((lin.jacobian[(i_b, i_d)], lin.jacobian[(i_d, i_b)]), (0.0, 0.0), "{point:?}");
+        if point != CyclePoint::Opening {
+            let eigenvalues = lin.eigenvalues();
+            assert!(lin.spectral_radius() < 1.0 + 1e-6, "{point:?}: {}", lin.spectral_radius());
+            assert!(eigenvalues[1].norm() < 1.0, "{point:?}: second mode {}", eigenvalues[1]);
+        }
     }
 }
