@@ -153,7 +153,7 @@ class EpisodeResult:
     termination: str | None
 
 
-def score(cycles: list[dict[str, float]], failed: bool, termination: str | None) -> EpisodeResult:
+def score(cycles: list[dict[str, float | None]], failed: bool, termination: str | None) -> EpisodeResult:
     """Per-episode scores from the per-cycle metrics, the first cycle left out;
     RMS values are time-weighted (a cycle lasts 120/rpm s)."""
     scored = cycles[1:]
@@ -162,7 +162,8 @@ def score(cycles: list[dict[str, float]], failed: bool, termination: str | None)
         return EpisodeResult(nan, nan, nan, nan, nan, failed, termination)
     weights = np.array([120.0 / c["rpm"] for c in scored])
     weights /= weights.sum()
-    column = lambda key: np.array([c[key] for c in scored])  # noqa: E731
+    # A metric a cycle could not measure is None; here it is NaN, which nanmean skips.
+    column = lambda key: np.array([np.nan if c[key] is None else c[key] for c in scored], dtype=float)  # noqa: E731
     delays = column("delay_deg")
     return EpisodeResult(
         max_abs_error_mm=float(column("max_abs_error").max() * 1e3),
@@ -206,7 +207,10 @@ def run_group(controller: Controller, group: Group, trace: bool = False) -> tupl
             recorded.spool.append(float(obs[0, 10]) * 10.0)
         if "cycle" in info:
             for i in np.flatnonzero(info["_cycle"] & active):
-                cycles[i].append({name: float(info["cycle"][name][i]) for name in fvvha_gym.CYCLE_METRIC_NAMES})
+                metrics = info["cycle"]
+                cycles[i].append(
+                    {name: float(metrics[name][i]) if metrics[f"_{name}"][i] else None for name in fvvha_gym.CYCLE_METRIC_NAMES}
+                )
         for i in np.flatnonzero(terminated & active):
             termination[i] = str(info["termination_reason"][i])
         active &= ~(terminated | truncated)

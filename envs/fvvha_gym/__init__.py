@@ -25,7 +25,7 @@ from ._core import (
     ParameterFileError,
     PolicyFileError,
 )
-from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, ValveLiftEnv
+from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, ValveLiftEnv, cycle_info
 from .policy import NativePolicy
 from .vector import ValveLiftVectorEnv
 
@@ -131,7 +131,7 @@ class Simulation(NamedTuple):
     None when it ran all its cycles)."""
 
     trajectory: dict[str, np.ndarray]
-    cycles: list[dict[str, float]]
+    cycles: list[dict[str, float | None]]
     termination: str | None = None
     failure: str | None = None
 
@@ -186,7 +186,8 @@ def simulate(
     cycle_rows = out.pop("cycles")
     code, failure = out.pop("termination"), out.pop("failure")
     termination = TERMINATION_REASONS.get(code)
-    return Simulation(trajectory=dict(out), cycles=[dict(row) for row in cycle_rows], termination=termination, failure=failure)
+    cycles_out = [cycle_info([row[name] for name in CYCLE_METRIC_NAMES]) for row in cycle_rows]
+    return Simulation(trajectory=dict(out), cycles=cycles_out, termination=termination, failure=failure)
 
 
 def plant_rhs(state: Any, valve_opening: float, params: ParamsArg = None) -> np.ndarray:

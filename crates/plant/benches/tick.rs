@@ -1,19 +1,29 @@
 //! One closed-loop control tick (plant + valve + sensors + controller) per
 //! iteration, at 1200 r/min and 12 mm: on the default valve with its matched
 //! gains, and (`*_ideal_printed`) on the ideal valve with the paper's gains,
-//! the `-v0` plant. Reports ticks per second; the README's performance table
+//! the `-v0` plant, and (`*_v2`) with the `-v2` controller: the realistic
+//! sensors, the model estimator, the seat logic and the noise-matched gains.
+//! Reports ticks per second; the performance table of docs/performance.md
 //! comes from this benchmark.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::ode::Method;
+use fvvha_plant::sensors::SensorConfig;
 use fvvha_plant::{
-    AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig,
+    AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, GainSet, LiftSchedule, Params, SimConfig,
 };
 use std::hint::black_box;
 
-fn closed_loop(kind: ControllerKind, config: SimConfig, params: Params, gains: &ControllerGains) -> ClosedLoop {
+fn closed_loop(
+    kind: ControllerKind,
+    config: SimConfig,
+    params: Params,
+    gains: &ControllerGains,
+    options: ControllerOptions,
+) -> ClosedLoop {
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).expect("valid schedule");
-    let controller = AnyController::new(kind, params, gains).expect("valid controller");
+    let controller = AnyController::with_options(kind, params, gains, options).expect("valid controller");
     ClosedLoop::new(params, controller, schedule, config).expect("valid loop")
 }
 
@@ -25,18 +35,23 @@ fn bench_ticks(c: &mut Criterion) {
     let rk4x16 = SimConfig { substeps: 16, ..default };
     let (real, matched) = (Params::default(), ControllerGains::matched());
     let (ideal, printed) = (Params::preset("ideal-valve").expect("shipped valve"), ControllerGains::printed());
+    let noisy = SimConfig { sensors: SensorConfig::realistic(), ..default };
+    let noise_matched = ControllerGains::shipped(GainSet::NoiseMatched, "default-valve").expect("shipped gains");
+    let (paper, v2) = (ControllerOptions::default(), ControllerOptions::v2());
     let cases = [
-        ("bif_rk4x8_default", ControllerKind::Bif, default, real, matched),
-        ("nobif_rk4x8", ControllerKind::NoBif, default, real, matched),
-        ("pid_rk4x8", ControllerKind::Pid, default, real, matched),
-        ("bif_ilc_rk4x8", ControllerKind::BifIlc, default, real, matched),
-        ("none_rk4x8", ControllerKind::None, default, real, matched),
-        ("bif_etd_rk4x6", ControllerKind::Bif, etd6, real, matched),
-        ("bif_rk4x16", ControllerKind::Bif, rk4x16, real, matched),
-        ("bif_rk4x8_ideal_printed", ControllerKind::Bif, default, ideal, printed),
+        ("bif_rk4x8_default", ControllerKind::Bif, default, real, matched, paper),
+        ("nobif_rk4x8", ControllerKind::NoBif, default, real, matched, paper),
+        ("pid_rk4x8", ControllerKind::Pid, default, real, matched, paper),
+        ("bif_ilc_rk4x8", ControllerKind::BifIlc, default, real, matched, paper),
+        ("none_rk4x8", ControllerKind::None, default, real, matched, paper),
+        ("bif_etd_rk4x6", ControllerKind::Bif, etd6, real, matched, paper),
+        ("bif_rk4x16", ControllerKind::Bif, rk4x16, real, matched, paper),
+        ("bif_rk4x8_ideal_printed", ControllerKind::Bif, default, ideal, printed, paper),
+        ("bif_rk4x8_v2", ControllerKind::Bif, noisy, real, noise_matched, v2),
+        ("bif_ilc_rk4x8_v2", ControllerKind::BifIlc, noisy, real, noise_matched, v2),
     ];
-    for (name, kind, config, params, gains) in cases {
-        let mut sim = closed_loop(kind, config, params, &gains);
+    for (name, kind, config, params, gains, options) in cases {
+        let mut sim = closed_loop(kind, config, params, &gains, options);
         group.bench_function(name, |b| {
             b.iter(|| {
                 // Rewind once per cycle so every sample sees the whole lift event.

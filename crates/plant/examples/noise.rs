@@ -9,7 +9,7 @@
 use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
 use fvvha_plant::sensors::SensorConfig;
-use fvvha_plant::{ControllerGains, CycleMetrics, Params, SimConfig};
+use fvvha_plant::{ControllerGains, CycleMetrics, Params};
 
 const PRESSURE_NOISE_KPA: [f64; 4] = [0.0, 1.0, 5.0, 20.0];
 const LIFT_NOISE_UM: [f64; 3] = [0.0, 5.0, 20.0];
@@ -83,12 +83,7 @@ fn main() {
                     scope.spawn(move || {
                         let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
                         let sensors = SensorConfig::ideal().with_noise(pressure * 1e3, lift * 1e-6);
-                        let mut all: Vec<CycleMetrics> = Vec::new();
-                        for seed in 0..seeds {
-                            let config = SimConfig { sensors, seed, ..SimConfig::default() };
-                            all.extend(case.run(kind, params, gains, options, config)?);
-                        }
-                        Ok::<_, fvvha_plant::Error>(all)
+                        case.run_seeds(kind, params, gains, options, sensors, seeds)
                     })
                 })
                 .collect();

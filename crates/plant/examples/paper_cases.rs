@@ -12,7 +12,7 @@
 use fvvha_plant::cases::{Case, CaseRow, PAPER_CONTROLLERS};
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
 use fvvha_plant::sensors::SensorConfig;
-use fvvha_plant::{ControllerGains, Params, SimConfig};
+use fvvha_plant::{ControllerGains, Params};
 
 fn usage() -> ! {
     eprintln!(
@@ -65,14 +65,7 @@ fn main() {
                 .iter()
                 .map(|(case, kind)| {
                     let (params, gains) = (&params, &gains);
-                    scope.spawn(move || {
-                        let mut cycles = Vec::new();
-                        for seed in 0..seeds {
-                            let config = SimConfig { sensors, seed, ..SimConfig::default() };
-                            cycles.extend(case.run(*kind, params, gains, options, config)?);
-                        }
-                        Ok::<_, fvvha_plant::Error>(cycles)
-                    })
+                    scope.spawn(move || case.run_seeds(*kind, params, gains, options, sensors, seeds))
                 })
                 .collect();
             handles.into_iter().map(|h| h.join().expect("case thread")).collect()

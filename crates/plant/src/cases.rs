@@ -99,6 +99,25 @@ impl Case {
         Ok(completed.into_iter().skip(unscored).collect())
     }
 
+    /// [`Self::run`] on noise seeds 0..`seeds` of `sensors` (the other settings
+    /// of [`SimConfig::default`]), the scored cycles of every seed pooled.
+    pub fn run_seeds(
+        &self,
+        kind: ControllerKind,
+        params: &Params,
+        gains: &ControllerGains,
+        options: ControllerOptions,
+        sensors: SensorConfig,
+        seeds: u64,
+    ) -> Result<Vec<CycleMetrics>> {
+        let mut cycles = Vec::new();
+        for seed in 0..seeds {
+            let config = SimConfig { sensors, seed, ..SimConfig::default() };
+            cycles.extend(self.run(kind, params, gains, options, config)?);
+        }
+        Ok(cycles)
+    }
+
     /// Runs the case with `policy` on top of its baseline, on the policy's
     /// nominal plant with ideal sensors and no lift-error bound (as the
     /// analytic controllers run), and returns the scored cycles.

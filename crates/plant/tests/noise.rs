@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use fvvha_plant::cases::Case;
 use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::sensors::SensorConfig;
-use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, GainSet, Params, SimConfig};
+use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, GainSet, Params};
 
 const SEEDS: u64 = 3;
 const CASE1_LIFTS: [f64; 4] = [0.012, 0.010, 0.008, 0.005];
@@ -96,11 +96,9 @@ fn runs() -> &'static [Run] {
                     .map(|(case, kind, setup)| {
                         let (params, gains) = (&params, &gains);
                         scope.spawn(move || {
-                            let mut cycles = Vec::new();
-                            for seed in 0..setup.seeds() {
-                                let config = SimConfig { sensors: setup.sensors(), seed, ..SimConfig::default() };
-                                cycles.extend(case.run(*kind, params, gains, setup.options(), config).unwrap());
-                            }
+                            let cycles = case
+                                .run_seeds(*kind, params, gains, setup.options(), setup.sensors(), setup.seeds())
+                                .unwrap();
                             Run { case: case.clone(), kind: *kind, setup: *setup, cycles }
                         })
                     })
