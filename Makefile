@@ -13,7 +13,7 @@ DEMO ?= runs/demo
 demo:
 	@echo "== demo 1/4: set-up (about 6 min from a fresh clone, under a minute once done)"
 	@$(MAKE) --no-print-directory setup
-	@echo "== demo 2/4: paper cases 1-4 with BIF, noBIF, PID and BIF+ILC (about 1 min: Rust release build, then the table)"
+	@echo "== demo 2/4: paper cases 1-4 with BIF, noBIF, PID and BIF+ILC on noisy sensors (about 2 min: Rust release build, then the table)"
 	@$(MAKE) --no-print-directory run
 	@echo "== demo 3/4: training a residual SAC agent for 100 000 steps (about 2.5 min, progress bar below)"
 	rm -rf $(DEMO)
@@ -40,9 +40,12 @@ sweep: setup
 	$(PY) -m agents.sweep --configs residual gains residual-ilc --seeds 0 1 2 --timesteps 150000 \
 		--cpus-per-trial 1 --output agents/results/v1 $(SWEEP_ARGS)
 
-# The paper's cases (section 5) with BIF, noBIF and PID, as a table.
+# The paper's cases (section 5) with BIF, noBIF, PID and BIF+ILC as the -v2 ids run them
+# (realistic sensors over 3 noise seeds, the model estimator, the seat logic, the
+# noise-matched gains), as a table; `paper_cases` alone gives the -v1 table (ideal sensors).
+V2_CASES := --gains noise-matched --sensors default --estimator model --seat-logic on --seeds 3
 run:
-	$(CARGO) run --release -p fvvha-plant --example paper_cases
+	$(CARGO) run --release -p fvvha-plant --example paper_cases -- $(V2_CASES)
 
 # A virtual environment with the package (built by maturin from crates/pyenv)
 # and its test and training extras; pip shows what it downloads and builds.
@@ -93,9 +96,12 @@ lint:
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps --locked
 
-# Regenerates the tables of docs/controllers.md, docs/performance.md and docs/parameters.md.
+# Regenerates the tables of docs/controllers.md, docs/performance.md and docs/parameters.md
+# (the noise table's figure: agents/noise_figure.py).
 tables:
 	$(CARGO) run --release -q -p fvvha-plant --example paper_cases
+	$(CARGO) run --release -q -p fvvha-plant --example paper_cases -- $(V2_CASES)
+	$(CARGO) run --release -q -p fvvha-plant --example noise
 	$(CARGO) run --release -q -p fvvha-plant --example mismatch
 	$(CARGO) run --release -q -p fvvha-plant --example valves
 	$(CARGO) run --release -q -p fvvha-plant --example stability

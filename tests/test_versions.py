@@ -1,6 +1,6 @@
-"""Environment versions, valve files and gain sets: ``-v0`` reproduces its
-recorded rollouts, ``-v1`` runs the real valve with matched gains, and bad
-valve or gain arguments raise errors naming them."""
+"""Environment versions, valve files and gain sets: ``-v0`` and ``-v1``
+reproduce their recorded rollouts, ``-v1`` runs the real valve with matched
+gains, and bad valve or gain arguments raise errors naming them."""
 
 from __future__ import annotations
 
@@ -30,8 +30,27 @@ V0_ROLLOUTS = {
 }
 
 
+#: Recorded before the sensor sets, the estimator and the seat logic existed
+#: (their defaults keep -v1 as it was): as V0_ROLLOUTS.
+V1_ROLLOUTS = {
+    "fvvha_gym/ValveLiftRandomized-v1": (
+        -4489.004796429882,
+        [6.399295330047607, 1.596480131149292, 0.9565505981445312, 0.9539306163787842, 0.9491337537765503,
+         0.9386455416679382, -0.059984996914863586, 0.0501873679459095, 0.6103891730308533, 0.0497969426214695,
+         -0.40661266446113586, -0.24862444400787354, 0.8479573726654053, -0.5300644636154175, 0.5650485754013062,
+         0.964891254901886],
+    ),
+    "fvvha_gym/ValveLiftGains-v1": (
+        -345.1785449961623,
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05001070350408554, 0.20577657222747803, 0.05001070350408554,
+         -0.028317144140601158, -0.01420503854751587, -0.5867681503295898, -0.8097549676895142, 1.0,
+         1.2000000476837158, 0.4999862611293793, 0.21900571882724762, -0.305219441652298, -0.4904443919658661],
+    ),
+}
+
+
 def make_v0(env_id: str, **kwargs: object) -> gym.Env:
-    """Gymnasium warns that a -v0 id has a newer version; that warning is expected."""
+    """Gymnasium warns that a -v0 or -v1 id has a newer version; that warning is expected."""
     with pytest.warns(DeprecationWarning, match="out of date"):
         return gym.make(env_id, **kwargs)
 
@@ -48,10 +67,10 @@ def _rollout(env_id: str) -> tuple[float, list[float]]:
     return total, obs.tolist()
 
 
-@pytest.mark.parametrize("env_id", list(V0_ROLLOUTS))
-def test_a_v0_rollout_is_unchanged(env_id: str) -> None:
+@pytest.mark.parametrize("env_id", list(V0_ROLLOUTS) + list(V1_ROLLOUTS))
+def test_a_v0_or_v1_rollout_is_unchanged(env_id: str) -> None:
     reward, obs = _rollout(env_id)
-    assert (reward, obs) == V0_ROLLOUTS[env_id]
+    assert (reward, obs) == {**V0_ROLLOUTS, **V1_ROLLOUTS}[env_id]
 
 
 def test_every_variant_has_a_v0_and_a_v1_id_and_they_differ_in_valve_and_gains() -> None:

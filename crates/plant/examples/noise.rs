@@ -59,7 +59,8 @@ fn main() {
     }
     let params = Params::default();
     let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
-    let cases: Vec<Case> = Case::paper_cases().into_iter().filter(|c| c.name == "case2" || c.cycles[0].max_lift == 0.012).collect();
+    let cases: Vec<Case> =
+        Case::paper_cases().into_iter().filter(|c| c.name == "case2" || c.cycles[0].max_lift == 0.012).collect();
     let mut jobs = Vec::new();
     for case in &cases {
         for kind in PAPER_CONTROLLERS {

@@ -29,7 +29,8 @@ fn fail(e: impl std::fmt::Display) -> ! {
 
 fn main() {
     let (mut json, mut params_path, mut gains_spec) = (false, None, "matched".to_string());
-    let (mut sensors_spec, mut estimator, mut seat_logic, mut seeds) = ("ideal".to_string(), EstimatorKind::Measured, false, 1u64);
+    let (mut sensors_spec, mut estimator, mut seat_logic, mut seeds) =
+        ("ideal".to_string(), EstimatorKind::Measured, false, 1u64);
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {

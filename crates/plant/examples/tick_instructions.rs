@@ -17,7 +17,9 @@ use fvvha_plant::{
 };
 
 fn usage() -> ! {
-    eprintln!("usage: tick_instructions bif_v0|bif_v1|nobif_v1|pid_v1|bif_ilc_v1|bif_v2|nobif_v2|pid_v2|bif_ilc_v2 TICKS");
+    eprintln!(
+        "usage: tick_instructions bif_v0|bif_v1|nobif_v1|pid_v1|bif_ilc_v1|bif_v2|nobif_v2|pid_v2|bif_ilc_v2 TICKS"
+    );
     std::process::exit(2);
 }
 
@@ -28,7 +30,12 @@ fn main() -> fvvha_plant::Result<()> {
     let (kind, version) = config.rsplit_once('_').unwrap_or_else(|| usage());
     let kind: ControllerKind = kind.replace("bif_ilc", "bif+ilc").parse()?;
     let (params, gains, options, sensors) = match version {
-        "v0" => (Params::preset("ideal-valve")?, ControllerGains::printed(), ControllerOptions::default(), SensorConfig::ideal()),
+        "v0" => (
+            Params::preset("ideal-valve")?,
+            ControllerGains::printed(),
+            ControllerOptions::default(),
+            SensorConfig::ideal(),
+        ),
         "v1" => (Params::default(), ControllerGains::matched(), ControllerOptions::default(), SensorConfig::ideal()),
         "v2" => (
             Params::default(),

@@ -6,8 +6,15 @@ use fvvha_plant::{ControllerGains, ControllerKind, Params, SimConfig};
 #[test]
 fn json_rows_have_exactly_the_documented_keys() {
     let case = Case::steady("case1", 1200.0, 12.0, 1);
-    let cycles =
-        case.run(ControllerKind::Bif, &Params::default(), &ControllerGains::matched(), Default::default(), SimConfig::default()).unwrap();
+    let cycles = case
+        .run(
+            ControllerKind::Bif,
+            &Params::default(),
+            &ControllerGains::matched(),
+            Default::default(),
+            SimConfig::default(),
+        )
+        .unwrap();
     let row = CaseRow::from_cycles(case.name, ControllerKind::Bif.name(), &cycles);
     let value = serde_json::to_value(&row).unwrap();
     let mut keys: Vec<&str> = value.as_object().unwrap().keys().map(String::as_str).collect();
@@ -22,6 +29,7 @@ fn json_rows_have_exactly_the_documented_keys() {
         "overshoot_mm",
         "seating_velocity_m_s",
         "delay_deg",
+        "late_closing_ms",
     ];
     expected.sort_unstable();
     assert_eq!(keys, expected);
@@ -30,4 +38,5 @@ fn json_rows_have_exactly_the_documented_keys() {
     assert_eq!(value["rpm"], 1200.0);
     assert_eq!(value["lift_mm"], 12.0);
     assert!(value["delay_deg"].is_number());
+    assert!(value["late_closing_ms"].as_f64().is_some_and(|ms| ms > 0.0), "BIF closes late on ideal sensors too");
 }

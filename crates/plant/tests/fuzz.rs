@@ -383,8 +383,8 @@ fn closed_loop_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
     // Fewer ticks with many substeps, so that every case stays short.
     let budget = if config.substeps > 64 { 40 } else { 50 + usize::from(r.u16() % 351) };
     let options = decode_options(r);
-    let built =
-        AnyController::with_options(kind, nominal, &gains, options).and_then(|c| ClosedLoop::new(p, c, schedule, config));
+    let built = AnyController::with_options(kind, nominal, &gains, options)
+        .and_then(|c| ClosedLoop::new(p, c, schedule, config));
     let mut sim = match built {
         Ok(sim) => sim,
         Err(_) => {

@@ -212,7 +212,12 @@ fn bif_with_ilc_lands_softly_and_tracks_better_than_bif_under_noise() {
         let ilc = cycles("case1", lift, ControllerKind::BifIlc, Setup::V2);
         let bif = cycles("case1", lift, ControllerKind::Bif, Setup::V2);
         assert!(worst(ilc, |c| c.seating_velocity) <= 0.5, "{lift}: {ilc:?}");
-        assert!(max_error_mm(ilc) < max_error_mm(bif), "{lift}: {} against {} mm", max_error_mm(ilc), max_error_mm(bif));
+        assert!(
+            max_error_mm(ilc) < max_error_mm(bif),
+            "{lift}: {} against {} mm",
+            max_error_mm(ilc),
+            max_error_mm(bif)
+        );
     }
 }
 

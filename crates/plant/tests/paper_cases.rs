@@ -26,7 +26,13 @@ fn runs() -> &'static [Run] {
                 .map(|(case, kind)| {
                     scope.spawn(move || {
                         let cycles = case
-                            .run(kind, &Params::default(), &ControllerGains::matched(), Default::default(), SimConfig::default())
+                            .run(
+                                kind,
+                                &Params::default(),
+                                &ControllerGains::matched(),
+                                Default::default(),
+                                SimConfig::default(),
+                            )
                             .unwrap();
                         Run { case, kind, cycles }
                     })

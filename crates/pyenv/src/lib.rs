@@ -457,7 +457,16 @@ fn termination_code(termination: Option<Termination>) -> (i8, Option<String>) {
 /// What `TaskBatch.step_one` returns: obs, reward, terminated, truncated,
 /// (tracking, effort, seating, lift, reference, command), the completed
 /// cycle's metrics, the termination code and a failure message.
-type SingleStep<'py> = (Bound<'py, PyArray1<f32>>, f64, bool, bool, [f64; 6], Option<[f64; CycleMetrics::NAMES.len()]>, i8, Option<String>);
+type SingleStep<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    f64,
+    bool,
+    bool,
+    [f64; 6],
+    Option<[f64; CycleMetrics::NAMES.len()]>,
+    i8,
+    Option<String>,
+);
 
 fn params_map(p: &Params) -> BTreeMap<&'static str, f64> {
     FIELDS.iter().map(|f| f.name).zip(p.values()).collect()

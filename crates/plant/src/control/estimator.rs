@@ -279,6 +279,8 @@ mod tests {
         assert!(worst_estimate < 2e3, "estimate off by {worst_estimate} Pa");
         assert!(worst_raw_rate > 1e9, "raw rate {worst_raw_rate} Pa/s");
         let state = PlantState { p_b, p_c, ..PlantState::at_rest(&p) };
-        assert!((model.pressure_rates(&state, velocity, 0.0)[0] - model.chamber_b_rate(p_b, p_c, velocity).0).abs() < 1.0);
+        assert!(
+            (model.pressure_rates(&state, velocity, 0.0)[0] - model.chamber_b_rate(p_b, p_c, velocity).0).abs() < 1.0
+        );
     }
 }

@@ -50,9 +50,9 @@ use super::ilc::IlcSettings;
 use super::pid::PidGains;
 use super::{AnyController, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
+use crate::metrics::CycleMetrics;
 use crate::params::Params;
 use crate::plant::Model;
-use crate::metrics::CycleMetrics;
 use crate::reference::{CycleSpec, LiftSchedule};
 use crate::sensors::SensorConfig;
 use crate::sim::{ClosedLoop, SimConfig};
@@ -250,8 +250,10 @@ impl TuningObjective {
     /// The objective \[mm\] of a gain set: the worst cost over the
     /// scenarios, noise seeds and scored cycles (module docs).
     pub fn evaluate(&self, gains: &ControllerGains) -> f64 {
-        let runs: Vec<(CycleSpec, u64)> =
-            tuning_cycles().into_iter().flat_map(|spec| (0..self.setup.noise_seeds).map(move |seed| (spec, seed))).collect();
+        let runs: Vec<(CycleSpec, u64)> = tuning_cycles()
+            .into_iter()
+            .flat_map(|spec| (0..self.setup.noise_seeds).map(move |seed| (spec, seed)))
+            .collect();
         let costs: Vec<f64> = std::thread::scope(|scope| {
             let handles: Vec<_> =
                 runs.iter().map(|&(spec, seed)| scope.spawn(move || self.run_cost(gains, spec, seed))).collect();
