@@ -82,3 +82,37 @@ fn a_numerical_blow_up_stops_with_the_tick_and_state() {
     assert!(failure.to_string().contains("tick"), "{failure}");
     assert_eq!(sim.tick(0.0).unwrap_err(), failure, "the loop stays stopped");
 }
+
+#[test]
+fn bad_estimators_seat_logic_settings_and_sensor_files_are_named() {
+    use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
+    let p = Params::default();
+    let gains = ControllerGains::matched();
+    for (estimator, name) in [
+        (EstimatorConfig { cutoff_hz: -1.0, ..EstimatorConfig::of(EstimatorKind::Lowpass) }, "estimator.cutoff_hz"),
+        (EstimatorConfig { cutoff_hz: f64::NAN, ..EstimatorConfig::default() }, "estimator.cutoff_hz"),
+        (
+            EstimatorConfig { pressure_correction: 1e7, ..EstimatorConfig::of(EstimatorKind::Model) },
+            "estimator.pressure_correction",
+        ),
+    ] {
+        for kind in [ControllerKind::Bif, ControllerKind::Pid, ControllerKind::BifIlc] {
+            let options = ControllerOptions { estimator, seat_logic: true };
+            let err = AnyController::with_options(kind, p, &gains, options).unwrap_err();
+            assert!(matches!(err, Error::InvalidInput { name: n, .. } if n == name), "{kind:?}: {err}");
+        }
+    }
+    let err = "kalman".parse::<EstimatorKind>().unwrap_err();
+    assert!(err.to_string().contains("\"measured\", \"lowpass\", \"model\""), "{err}");
+    let config = BacksteppingConfig { seat_drain_opening: -0.3, ..BacksteppingConfig::bif(gains.bif) };
+    let err = Backstepping::new(config, p).unwrap_err();
+    assert!(matches!(err, Error::InvalidInput { name: "seat_drain_opening", .. }), "{err}");
+
+    let path = std::env::temp_dir().join(format!("fvvha-sensors-{}.toml", std::process::id()));
+    std::fs::write(&path, "[lift]\nnoise = 1e-6\n").unwrap();
+    let err = SensorConfig::resolve(path.to_str().unwrap()).unwrap_err();
+    std::fs::remove_file(&path).unwrap();
+    assert!(matches!(err, Error::ParameterFile { .. }) && err.to_string().contains("noise"), "{err}");
+    let err = SensorConfig::resolve("noisy").unwrap_err();
+    assert!(matches!(err, Error::InvalidChoice { name: "sensors", .. }), "{err}");
+}
