@@ -83,8 +83,8 @@ pub const MATCHED_GAIN_FILES: [(&str, &str); 4] = [
 ];
 
 /// The noise-matched gain files, by the valve file they were tuned for.
-pub const NOISE_MATCHED_GAIN_FILES: &[(&str, &str)] = &[
-];
+pub const NOISE_MATCHED_GAIN_FILES: &[(&str, &str)] =
+    &[("default-valve", include_str!("../../gains/noise-matched/default-valve.toml"))];
 
 impl ControllerGains {
     /// The paper's gains; the ILC settings (the paper has no ILC) from the
