@@ -59,8 +59,10 @@ fn main() {
     }
     let params = Params::default();
     let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
-    let cases: Vec<Case> =
-        Case::paper_cases().into_iter().filter(|c| c.name == "case2" || c.cycles[0].max_lift == 0.012).collect();
+    let cases: Vec<Case> = Case::paper_cases()
+        .into_iter()
+        .filter(|c| c.name == "case2" || (c.name == "case1" && c.cycles[0].max_lift == 0.012))
+        .collect();
     let mut jobs = Vec::new();
     for case in &cases {
         for kind in PAPER_CONTROLLERS {
@@ -110,20 +112,32 @@ fn main() {
         println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialize"));
         return;
     }
-    println!("| case | controller | estimator | P noise kPa | lift noise um | max abs error mm | seating m/s | late closing ms | opens and lands |");
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for r in &rows {
-        println!(
-            "| {} | {} | {} | {:.0} | {:.0} | {:.2} | {:.2} | {:.1} | {} |",
-            r.case,
-            r.controller,
-            r.estimator,
-            r.pressure_noise_kpa,
-            r.lift_noise_um,
-            r.max_abs_error_mm,
-            r.seating_velocity_m_s,
-            r.late_closing_ms,
-            if r.opened_and_landed { "yes" } else { "no" }
-        );
+    // One table per case: a row per controller and estimator, a column per
+    // (pressure, lift) noise level, the worst max error and late closing;
+    // "x" marks a level at which some scored cycle never opened past half
+    // lift or never landed.
+    for case in &cases {
+        let label = if case.name == "case1" { "case 1, 12 mm, 1200 r/min" } else { "case 2, 12 mm, 120 r/min" };
+        println!("{label}: max abs error mm (late closing ms), worst of {seeds} seeds; columns: P noise kPa / lift noise um\n");
+        let levels: Vec<String> = PRESSURE_NOISE_KPA
+            .iter()
+            .flat_map(|p| LIFT_NOISE_UM.iter().map(move |l| format!("{p:.0}/{l:.0}")))
+            .collect();
+        println!("| controller | estimator | {} |", levels.join(" | "));
+        println!("|---|---|{}", "---|".repeat(levels.len()));
+        for kind in PAPER_CONTROLLERS {
+            for estimator in EstimatorKind::ALL {
+                let cells: Vec<String> = rows
+                    .iter()
+                    .filter(|r| r.case == case.name && r.controller == kind.name() && r.estimator == estimator.name())
+                    .map(|r| {
+                        let mark = if r.opened_and_landed { "" } else { " x" };
+                        format!("{:.2} ({:.0}){mark}", r.max_abs_error_mm, r.late_closing_ms)
+                    })
+                    .collect();
+                println!("| {} | {} | {} |", kind.name(), estimator.name(), cells.join(" | "));
+            }
+        }
+        println!();
     }
 }
