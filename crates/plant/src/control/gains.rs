@@ -102,15 +102,24 @@ impl ControllerGains {
     /// The shipped set `set` for the shipped valve file `valve` (one of
     /// [`crate::params::VALVE_PRESETS`]); `printed` is the same for every valve.
     pub fn shipped(set: GainSet, valve: &str) -> Result<Self> {
-        let (files, folder): (&[(&str, &str)], &str) = match set {
+        let (files, folder, allowed): (&[(&str, &str)], &str, &str) = match set {
             GainSet::Printed => return Ok(Self::printed()),
-            GainSet::Matched => (&MATCHED_GAIN_FILES, "gains"),
-            GainSet::NoiseMatched => (NOISE_MATCHED_GAIN_FILES, "gains/noise-matched"),
+            GainSet::Matched => (
+                &MATCHED_GAIN_FILES,
+                "gains",
+                "one of \"default-valve\", \"ideal-valve\", \"slow-valve\", \"fast-valve\"",
+            ),
+            GainSet::NoiseMatched => (
+                NOISE_MATCHED_GAIN_FILES,
+                "gains/noise-matched",
+                "\"default-valve\": noise-matched gains ship for it only (make others with the tune_gains example, \
+                 --setup noisy)",
+            ),
         };
         let (_, text) = files.iter().find(|(name, _)| *name == valve).ok_or_else(|| Error::InvalidChoice {
             name: "valve",
             value: valve.to_string(),
-            allowed: "one of \"default-valve\", \"ideal-valve\", \"slow-valve\", \"fast-valve\"",
+            allowed,
         })?;
         Self::from_toml(text, &format!("{folder}/{valve}.toml"))
     }
@@ -213,6 +222,9 @@ mod tests {
         assert!(matches!("tuned".parse::<GainSet>(), Err(Error::InvalidChoice { name: "gains", .. })));
         let bad_valve = ControllerGains::shipped(GainSet::Matched, "wet-valve").unwrap_err();
         assert!(bad_valve.to_string().contains("wet-valve"), "{bad_valve}");
+        ControllerGains::shipped(GainSet::NoiseMatched, "default-valve").unwrap();
+        let not_shipped = ControllerGains::shipped(GainSet::NoiseMatched, "slow-valve").unwrap_err().to_string();
+        assert!(not_shipped.contains("slow-valve") && not_shipped.contains("--setup noisy"), "{not_shipped}");
         let text = ControllerGains::printed().to_toml("test");
         assert_eq!(ControllerGains::from_toml(&text, "inline").unwrap(), ControllerGains::printed());
         let missing = text.replace("kvs2 = 20.0\n", "");
