@@ -153,9 +153,9 @@ def simulate(
     keyword arguments (``engine_speed``, ``lift``, ``randomize``, ``valve``,
     ``gains``, ``sensor_noise``, ``estimator``, ``seat_logic``,
     ``integrator``, ``substeps``) are those of the environment (default: the
-    default valve with its matched gains on ideal sensors, as ``-v1``; pass
-    ``**fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v2"]`` without its
-    ``residual_scale`` for ``-v2``'s). A metric a cycle could not measure is None. The trajectory holds ``time``, ``lift``, ``velocity``,
+    default valve with its matched gains on ideal sensors, as ``-v1``;
+    ``simulate("bif", **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v2"])`` runs
+    ``-v2``'s). A metric a cycle could not measure is None. The trajectory holds ``time``, ``lift``, ``velocity``,
     ``p_b``, ``p_c``, ``p_d``, ``spool``, ``reference``, ``command`` and
     ``baseline_command``, one sample every `record_every` ticks.
 
