@@ -160,10 +160,10 @@ def score(cycles: list[dict[str, float | None]], failed: bool, termination: str 
     if not scored:
         nan = float("nan")
         return EpisodeResult(nan, nan, nan, nan, nan, failed, termination)
-    weights = np.array([120.0 / c["rpm"] for c in scored])
-    weights /= weights.sum()
     # A metric a cycle could not measure is None; here it is NaN, which nanmean skips.
     column = lambda key: np.array([np.nan if c[key] is None else c[key] for c in scored], dtype=float)  # noqa: E731
+    weights = 120.0 / column("rpm")
+    weights /= weights.sum()
     delays = column("delay_deg")
     return EpisodeResult(
         max_abs_error_mm=float(column("max_abs_error").max() * 1e3),
@@ -188,7 +188,7 @@ def run_group(controller: Controller, group: Group, trace: bool = False) -> tupl
     period = 1.0 / fvvha_gym.default_params()["sample_rate"]
     obs, _ = env.reset(seed=list(group.seeds))
     n = env.num_envs
-    cycles: list[list[dict[str, float]]] = [[] for _ in range(n)]
+    cycles: list[list[dict[str, float | None]]] = [[] for _ in range(n)]
     active = np.ones(n, dtype=bool)
     termination: list[str | None] = [None] * n
     recorded = Trace() if trace else None
