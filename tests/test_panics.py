@@ -48,6 +48,7 @@ def entry_points(tmp_path: Path) -> dict[str, Callable[[], Any]]:
         "valve_params": lambda: _core.valve_params("default-valve"),
         "shipped_gains": lambda: _core.shipped_gains("matched", "default-valve"),
         "load_gains": lambda: _core.load_gains(str(gains_file)),
+        "sensors": lambda: _core.sensors("default"),
         "validate_params": lambda: _core.validate_params({"m": 0.2}),
         "plant_rhs": lambda: _core.plant_rhs(at_rest, 0.0),
         "simulate": lambda: _core.simulate(config, 1, record_every=100),

@@ -249,6 +249,15 @@ def _estimator(estimator: str | Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _controller_options(estimator: str | Mapping[str, Any], seat_logic: Any) -> dict[str, Any]:
+    """The estimator and seat logic, left out when they are the defaults (the
+    core's default then applies), so that a configuration of an earlier
+    release, as a policy file records it, stays the same."""
+    options = {"estimator": _estimator(estimator), "seat_logic": _flag("seat_logic", seat_logic)}
+    default = {"estimator": {"kind": "measured"}, "seat_logic": False}
+    return {} if options == default else {"controller_options": options}
+
+
 def build_config(
     *,
     action_mode: str = "residual",
@@ -294,7 +303,7 @@ def build_config(
         "randomize": {str(k): _range(f"randomize[{k!r}]", v) for k, v in (randomize or {}).items()},
         "nominal_share": _number("nominal_share", nominal_share, minimum=0.0),
         "sensors": _sensors(sensor_noise),
-        "controller_options": {"estimator": _estimator(estimator), "seat_logic": _flag("seat_logic", seat_logic)},
+        **_controller_options(estimator, seat_logic),
         "reward": {k: _number(f"reward_weights[{k!r}]", v, minimum=0.0) for k, v in weights.items()},
         "params": resolve_params(params, valve),
         "max_lift_error_mm": _number("max_lift_error", max_lift_error, positive=True),

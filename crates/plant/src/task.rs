@@ -190,7 +190,10 @@ pub struct TaskConfig {
     pub nominal_share: f64,
     pub sensors: SensorConfig,
     /// The estimator and the seat logic of the analytic controller (default:
-    /// the readings as they are, no seat logic; `-v2`: [`ControllerOptions::v2`]).
+    /// the readings as they are, no seat logic; `-v2`: [`ControllerOptions::v2`]);
+    /// left out when it is the default, so that earlier configurations (the
+    /// task recorded in a policy file) serialize as they did.
+    #[serde(skip_serializing_if = "ControllerOptions::is_default")]
     pub controller_options: ControllerOptions,
     pub reward: RewardWeights,
     /// Overrides of the nominal parameters by name.

@@ -52,9 +52,15 @@ pub struct IlcSettings {
     /// Landing share s: on the closing ramp, below s times the maximum lift,
     /// the feed-forward fades out in proportion to x_1d / (s x_1d,max), so
     /// the last part of the closing is BIF's own, whose lag lands the valve
-    /// softly. Allowed 0..=1; 0 (the default) learns the whole ramp.
-    #[serde(default)]
+    /// softly. Allowed 0..=1; 0 (the default) learns the whole ramp, and is
+    /// left out of the files (so the settings of earlier files read and write
+    /// back unchanged).
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub landing_share: f64,
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }
 
 impl IlcSettings {

@@ -104,6 +104,11 @@ impl ControllerOptions {
         Self { estimator: EstimatorConfig::of(EstimatorKind::Model), seat_logic: true }
     }
 
+    /// Whether these are the defaults (the paper's controllers).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
     fn backstepping(self, config: BacksteppingConfig) -> BacksteppingConfig {
         BacksteppingConfig { estimator: self.estimator, seat_logic: self.seat_logic, ..config }
     }
