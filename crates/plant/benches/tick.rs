@@ -8,8 +8,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use fvvha_plant::control::ControllerOptions;
-use fvvha_plant::ode::Method;
-use fvvha_plant::sensors::SensorConfig;
+use fvvha_plant::physics::ode::Method;
+use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, GainSet, LiftSchedule, Params, SimConfig,
 };

@@ -5,8 +5,8 @@
 //!
 //! `cargo run --release -p fvvha-plant --example mismatch`
 
-use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
-use fvvha_plant::sensors::{Channel, SensorConfig};
+use fvvha_plant::experiments::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::{AnyController, ClosedLoop, ControllerGains, LiftSchedule, Params, SimConfig};
 
 fn main() {

@@ -6,9 +6,9 @@
 //! `noise [--gains printed|matched|noise-matched|FILE] [--seeds N] [--seat-logic on|off] [--json]`:
 //! the default valve, gains `noise-matched`, 3 seeds, seat logic on.
 
-use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
-use fvvha_plant::sensors::SensorConfig;
+use fvvha_plant::experiments::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, CycleMetrics, Params};
 
 const PRESSURE_NOISE_KPA: [f64; 4] = [0.0, 1.0, 5.0, 20.0];

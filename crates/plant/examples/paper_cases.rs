@@ -9,9 +9,9 @@
 //! row pools the scored cycles of noise seeds 0..N (worst max error, worst
 //! landing). `make run` prints the `-v2` table.
 
-use fvvha_plant::cases::{Case, CaseRow, PAPER_CONTROLLERS};
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
-use fvvha_plant::sensors::SensorConfig;
+use fvvha_plant::experiments::cases::{Case, CaseRow, PAPER_CONTROLLERS};
+use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, Params};
 
 fn usage() -> ! {

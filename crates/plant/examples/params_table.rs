@@ -3,5 +3,5 @@
 //! docs/parameters.md is this output; a test keeps the two equal.
 
 fn main() {
-    print!("{}", fvvha_plant::params::markdown_table());
+    print!("{}", fvvha_plant::physics::params::markdown_table());
 }

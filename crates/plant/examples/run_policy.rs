@@ -5,8 +5,8 @@
 //!
 //! `run_policy FILE [--json]`
 
-use fvvha_plant::cases::{Case, CaseRow};
-use fvvha_plant::Policy;
+use fvvha_plant::experiments::cases::{Case, CaseRow};
+use fvvha_plant::{Learned, Policy};
 
 fn usage() -> ! {
     eprintln!("usage: run_policy FILE [--json]");
@@ -35,7 +35,7 @@ fn main() {
             .iter()
             .map(|case| {
                 let policy = policy.clone();
-                scope.spawn(move || case.run_policy(policy))
+                scope.spawn(move || Learned::run_case(policy, case))
             })
             .collect();
         handles.into_iter().map(|h| h.join().expect("case thread")).collect()

@@ -7,7 +7,7 @@
 //! The Jacobian is that of the small-signal loop, with the spool stops
 //! removed; the operating points come from the trajectory of BIF with the
 //! matched gains on each valve, and the gains under test are put into the
-//! snapshot's controller (module doc of `fvvha_plant::analysis`). A second
+//! snapshot's controller (module doc of `fvvha_plant::experiments::analysis`). A second
 //! table lists where the real loop, with its stops, was clamped.
 //!
 //! The `-v2` part does the same for BIF and noBIF reading through the model
@@ -19,11 +19,11 @@
 //!
 //! `cargo run --release -p fvvha-plant --example stability [-- --json]`
 
-use fvvha_plant::analysis::{
+use fvvha_plant::control::ControllerOptions;
+use fvvha_plant::experiments::analysis::{
     case_loop, case_loop_with, linearize_tick, operating_points, with_gains, CyclePoint, CASE_CYCLE,
 };
-use fvvha_plant::control::ControllerOptions;
-use fvvha_plant::params::VALVE_PRESETS;
+use fvvha_plant::physics::params::VALVE_PRESETS;
 use fvvha_plant::{ClosedLoop, ControllerGains, ControllerKind, GainSet, Params, Result};
 use serde_json::{json, Value};
 

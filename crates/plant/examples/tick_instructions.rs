@@ -11,7 +11,7 @@
 //! realistic sensors, the model estimator, the seat logic, the noise-matched gains).
 
 use fvvha_plant::control::ControllerOptions;
-use fvvha_plant::sensors::SensorConfig;
+use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, GainSet, LiftSchedule, Params, SimConfig,
 };

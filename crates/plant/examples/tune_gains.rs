@@ -1,12 +1,12 @@
 //! Finds valve-matched gains for every controller with the procedure of
-//! `fvvha_plant::control::tuning` and writes them as a gain file:
+//! `fvvha_plant::experiments::tuning` and writes them as a gain file:
 //!
 //! `cargo run --release -p fvvha-plant --example tune_gains -- --params crates/plant/params/default-valve.toml --out crates/plant/gains/default-valve.toml`
 //!
 //! `--setup noisy` tunes under the `-v2` sensors, estimator and seat logic
 //! (the `noise-matched` files in `gains/noise-matched/`); the default `ideal`
 //! gives the `matched` files.
-use fvvha_plant::control::tuning::{self, TuningResult, TuningSetup};
+use fvvha_plant::experiments::tuning::{self, TuningResult, TuningSetup};
 use fvvha_plant::{ControllerKind, Params};
 
 fn usage() -> ! {
@@ -42,7 +42,7 @@ fn main() {
     let mut lines = vec![
         format!("Valve-matched gains for {params_path}, written by"),
         format!("cargo run --release -p fvvha-plant --example tune_gains -- --params {params_path} --out {out_path}{setup_flag}"),
-        "(procedure: fvvha_plant::control::tuning). Objective [mm] per controller:".to_string(),
+        "(procedure: fvvha_plant::experiments::tuning). Objective [mm] per controller:".to_string(),
     ];
     let gains = tuning::tune_all(params, setup, |kind: ControllerKind, r: &TuningResult| {
         let line = format!(

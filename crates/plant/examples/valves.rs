@@ -7,9 +7,9 @@
 //!
 //! `cargo run --release -p fvvha-plant --example valves`
 
-use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
 use fvvha_plant::control::GainSet;
-use fvvha_plant::params::VALVE_PRESETS;
+use fvvha_plant::experiments::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::physics::params::VALVE_PRESETS;
 use fvvha_plant::{AnyController, ClosedLoop, ControllerGains, ControllerKind, LiftSchedule, Params, SimConfig};
 
 /// Cycles run by BIF, noBIF and PID; BIF+ILC runs the case's learning schedule.

@@ -1,9 +1,10 @@
-//! Typed errors of the plant crate. Every variant names what was wrong, so the
-//! binding layer can map each one to a precise Python exception.
+//! Layer 0: the typed errors of the physics, reference, control, closed-loop,
+//! experiment and task layers. Every variant names what was wrong, so the
+//! binding layer can map each one to a precise Python exception. The learned
+//! policy has its own error type ([`crate::policy::PolicyError`]), which wraps
+//! this one; this one does not name it.
 
 use thiserror::Error;
-
-use crate::policy::PolicyError;
 
 /// Everything that can go wrong in this crate.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -35,9 +36,6 @@ pub enum Error {
     /// The simulation produced a non-finite state.
     #[error("numerical failure at tick {tick} (t = {time:.6} s): {state}")]
     NumericalFailure { tick: u64, time: f64, state: String },
-    /// A policy file or a policy's input is invalid.
-    #[error(transparent)]
-    Policy(#[from] PolicyError),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

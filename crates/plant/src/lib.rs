@@ -22,29 +22,26 @@
 //! # Ok::<(), fvvha_plant::Error>(())
 //! ```
 
-pub mod analysis;
-pub mod cases;
+// The layers, each importing only those above it in this list (checked by
+// `tests/layers.rs`): error, physics, reference, control, closed_loop, then
+// experiments and task side by side, then policy.
+pub mod closed_loop;
 pub mod control;
 pub mod error;
-pub mod math;
-pub mod metrics;
-pub mod ode;
-pub mod params;
-pub mod plant;
+pub mod experiments;
+pub mod physics;
 pub mod policy;
 pub mod reference;
-pub mod rng;
-pub mod sensors;
-pub mod sim;
 pub mod task;
-pub mod valve;
 
+// Re-exports for users of the crate; inside it, names come from their modules.
+pub use closed_loop::metrics::CycleMetrics;
+pub use closed_loop::sim::{ClosedLoop, SimConfig, Trajectory};
 pub use control::{AnyController, BacksteppingGains, Controller, ControllerGains, ControllerKind, GainSet};
 pub use error::{Error, Result};
-pub use metrics::CycleMetrics;
-pub use params::Params;
-pub use plant::{plant_rhs, Model, PlantState};
+pub use experiments::tuning::TuningObjective;
+pub use physics::params::Params;
+pub use physics::plant::{plant_rhs, Model, PlantState};
 pub use policy::{Learned, Policy, PolicyError};
 pub use reference::{CycleSpec, LiftSchedule};
-pub use sim::{ClosedLoop, SimConfig, Trajectory};
 pub use task::{ActionMode, Scenario, Task, TaskConfig};

@@ -1,7 +1,7 @@
 //! Bad input gives a typed error naming the problem; no panic, no silent NaN.
 
 use fvvha_plant::control::{Backstepping, BacksteppingConfig, BacksteppingGains};
-use fvvha_plant::sensors::{Channel, SensorConfig};
+use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, Error, LiftSchedule, Params, SimConfig,
 };

@@ -1,6 +1,6 @@
 //! The `paper_cases --json` rows have exactly the documented keys.
 
-use fvvha_plant::cases::{Case, CaseRow};
+use fvvha_plant::experiments::cases::{Case, CaseRow};
 use fvvha_plant::{ControllerGains, ControllerKind, Params, SimConfig};
 
 #[test]

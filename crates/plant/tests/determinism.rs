@@ -1,6 +1,6 @@
 //! Same seed, same trajectory; a clone is a complete snapshot.
 
-use fvvha_plant::sensors::{Channel, SensorConfig};
+use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory,
 };

@@ -35,17 +35,17 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
+use fvvha_plant::closed_loop::sim::MAX_SUBSTEPS;
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
-use fvvha_plant::params::{FieldInfo, FIELDS, VALVE_PRESETS};
+use fvvha_plant::physics::params::{FieldInfo, FIELDS, VALVE_PRESETS};
+use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::reference::CycleSpec;
-use fvvha_plant::sensors::{Channel, SensorConfig};
-use fvvha_plant::sim::MAX_SUBSTEPS;
 use fvvha_plant::task::{
     RewardWeights, Termination, MAX_CYCLES, MAX_DECIMATION, MAX_SCHEDULE_CYCLES, OBS_BOUND, RPM_RANGE,
 };
 use fvvha_plant::{
-    ode::Method, ActionMode, AnyController, ClosedLoop, ControllerGains, ControllerKind, Error, LiftSchedule, Params,
-    Scenario, SimConfig, Task, TaskConfig,
+    physics::ode::Method, ActionMode, AnyController, ClosedLoop, ControllerGains, ControllerKind, Error, LiftSchedule,
+    Params, Scenario, SimConfig, Task, TaskConfig,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};

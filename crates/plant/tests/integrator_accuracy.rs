@@ -19,8 +19,8 @@
 //! and P_C criteria are asserted for the replay, the convergence for the
 //! closed loop.
 
-use fvvha_plant::ode::Method;
-use fvvha_plant::sim::DEFAULT_SUBSTEPS;
+use fvvha_plant::closed_loop::sim::DEFAULT_SUBSTEPS;
+use fvvha_plant::physics::ode::Method;
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory,
 };

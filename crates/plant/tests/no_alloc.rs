@@ -3,7 +3,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use fvvha_plant::sensors::{Channel, SensorConfig};
+use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig, Trajectory,
 };

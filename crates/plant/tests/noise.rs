@@ -6,9 +6,9 @@
 
 use std::sync::OnceLock;
 
-use fvvha_plant::cases::Case;
 use fvvha_plant::control::ControllerOptions;
-use fvvha_plant::sensors::SensorConfig;
+use fvvha_plant::experiments::cases::Case;
+use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, GainSet, Params};
 
 const SEEDS: u64 = 3;

@@ -4,7 +4,7 @@
 
 use std::sync::OnceLock;
 
-use fvvha_plant::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::experiments::cases::{Case, PAPER_CONTROLLERS};
 use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, Params, SimConfig};
 
 struct Run {

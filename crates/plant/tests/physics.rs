@@ -1,6 +1,6 @@
 //! The plant against analytic facts.
 
-use fvvha_plant::plant::STATE_DIM;
+use fvvha_plant::physics::plant::STATE_DIM;
 use fvvha_plant::{AnyController, ClosedLoop, CycleSpec, LiftSchedule, Model, Params, PlantState, SimConfig};
 
 fn model() -> Model {

@@ -345,10 +345,12 @@ fn the_shipped_policies_load_with_the_tasks_observation() {
 #[test]
 fn a_policy_that_does_not_fit_the_task_is_refused() {
     let tiny = Policy::load(write(&temp_dir("fit"), "tiny.safetensors", &tiny_tensors(), tiny_metadata())).unwrap();
-    assert!(matches!(Learned::new(tiny, TaskConfig::default()), Err(Error::Config(m)) if m.contains("observes")));
+    assert!(
+        matches!(Learned::new(tiny, TaskConfig::default()), Err(PolicyError::TaskMismatch { message: m, .. }) if m.contains("observes"))
+    );
     let gains = Policy::load(shipped("gains")).unwrap();
     let residual_task = TaskConfig::default();
-    assert!(matches!(Learned::new(gains, residual_task), Err(Error::Config(_))));
+    assert!(matches!(Learned::new(gains, residual_task), Err(PolicyError::TaskMismatch { .. })));
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Random valid parameters and random command sequences never give a
 //! non-finite state, and the state respects the stops and the cavitation floor.
 
-use fvvha_plant::params::FIELDS;
+use fvvha_plant::physics::params::FIELDS;
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig,
 };

@@ -3,8 +3,8 @@
 //! task (real valve, matched gains, the readings as they are, no seat logic)
 //! the rollouts recorded before the estimator and the seat logic existed.
 
-use fvvha_plant::params::FIELDS;
-use fvvha_plant::sensors::{Channel, SensorConfig};
+use fvvha_plant::physics::params::FIELDS;
+use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::task::{ActionMode, Scenario, Task, TaskConfig};
 use fvvha_plant::{ControllerGains, Params};
 

@@ -13,12 +13,12 @@ use serde::{Deserialize, Serialize};
 use super::estimator::{Estimator, EstimatorConfig};
 use super::observer::{Observer, ObserverGains};
 use super::Controller;
-use crate::metrics::HalfLiftCrossings;
-use crate::params::Params;
-use crate::plant::{Model, PlantState};
+use crate::physics::params::Params;
+use crate::physics::plant::{Model, PlantState};
+use crate::physics::sensors::Readings;
+use crate::physics::valve::{dead_band, dead_zone_inverse, opening_range};
+use crate::reference::crossings::HalfLiftCrossings;
 use crate::reference::{CycleAt, LiftSchedule, RefSample};
-use crate::sensors::Readings;
-use crate::valve::{dead_band, dead_zone_inverse, opening_range};
 
 /// Pa per MPa: Tables 3-4 read with pressures in MPa.
 const PA_PER_MPA: f64 = 1e6;
@@ -86,16 +86,16 @@ impl BacksteppingGains {
     const NAMES: [&'static str; 7] = ["k1", "k2s1", "k2s2", "kvs1", "kvs2", "kvc", "delay_offset_deg"];
 
     /// Every gain finite and >= 0, the delay offset finite.
-    pub fn validate(&self) -> crate::Result<()> {
+    pub fn validate(&self) -> crate::error::Result<()> {
         self.validate_as(&Self::NAMES)
     }
 
     /// As [`Self::validate`], naming the fields `names` in errors.
-    pub fn validate_as(&self, names: &[&'static str; 7]) -> crate::Result<()> {
+    pub fn validate_as(&self, names: &[&'static str; 7]) -> crate::error::Result<()> {
         let gains = [self.k1, self.k2s1, self.k2s2, self.kvs1, self.kvs2, self.kvc];
         for (&name, value) in names.iter().zip(gains) {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
+                return Err(crate::error::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
             }
         }
         crate::error::require_finite(names[6], self.delay_offset_deg).map(|_| ())
@@ -137,7 +137,7 @@ pub struct BacksteppingConfig {
     /// eps = 0.2) leaves the dead band (a real opening of -0.06), in [0, 10].
     pub seat_drain_opening: f64,
     /// Time the valve must creep off its seat (lift above
-    /// [`crate::metrics::OFF_SEAT_LIFT`], slower than 0.05 m/s) while the
+    /// [`crate::reference::crossings::OFF_SEAT_LIFT`], slower than 0.05 m/s) while the
     /// reference rests before the seat logic arms without a touchdown \[s\],
     /// default 1 ms, in [0, 1].
     pub seat_creep_time: f64,
@@ -165,7 +165,7 @@ impl BacksteppingConfig {
     }
 
     /// Every setting in its range, named in errors.
-    pub fn validate(&self) -> crate::Result<()> {
+    pub fn validate(&self) -> crate::error::Result<()> {
         self.gains.validate()?;
         self.estimator.validate()?;
         for (name, value, max, allowed) in [
@@ -174,7 +174,7 @@ impl BacksteppingConfig {
             ("seat_settle_time", self.seat_settle_time, 1.0, "in [0, 1] s"),
         ] {
             if !(0.0..=max).contains(&value) {
-                return Err(crate::Error::InvalidInput { name, value, allowed });
+                return Err(crate::error::Error::InvalidInput { name, value, allowed });
             }
         }
         Ok(())
@@ -217,7 +217,7 @@ pub struct Backstepping {
 }
 
 impl Backstepping {
-    pub fn new(config: BacksteppingConfig, nominal: Params) -> crate::Result<Self> {
+    pub fn new(config: BacksteppingConfig, nominal: Params) -> crate::error::Result<Self> {
         let model = Model::new(nominal)?;
         config.validate()?;
         Ok(Self {
@@ -240,7 +240,7 @@ impl Backstepping {
     }
 
     /// Replaces the gains between ticks (for gain scheduling).
-    pub fn set_gains(&mut self, gains: BacksteppingGains) -> crate::Result<()> {
+    pub fn set_gains(&mut self, gains: BacksteppingGains) -> crate::error::Result<()> {
         gains.validate()?;
         self.config.gains = gains;
         Ok(())
@@ -322,7 +322,7 @@ impl SeatLogic {
             }
         } else {
             self.seated_since = None;
-            if lift > crate::metrics::OFF_SEAT_LIFT && velocity.abs() < CREEP_VELOCITY {
+            if lift > crate::reference::crossings::OFF_SEAT_LIFT && velocity.abs() < CREEP_VELOCITY {
                 let since = *self.off_seat_since.get_or_insert(t);
                 self.armed |= t - since >= creep_time;
             } else {

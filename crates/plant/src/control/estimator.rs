@@ -27,8 +27,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::plant::Model;
-use crate::sensors::Readings;
+use crate::physics::plant::Model;
+use crate::physics::sensors::Readings;
 
 /// Newton iterations of the backward-Euler step (the port law is C1 and
 /// monotone, so the residual falls below rounding within three).
@@ -213,9 +213,9 @@ fn backward_euler(x0: f64, y: f64, l: f64, dt: f64, floor: f64, rate: impl Fn(f6
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::Params;
-    use crate::plant::PlantState;
-    use crate::rng::Rng;
+    use crate::physics::params::Params;
+    use crate::physics::plant::PlantState;
+    use crate::physics::rng::Rng;
 
     #[test]
     fn names_parse_and_bad_settings_are_named() {

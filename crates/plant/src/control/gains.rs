@@ -7,14 +7,14 @@
 //!   valve with a realistic lag they chatter between full opening and full
 //!   drain (docs/controllers.md, "The four valves at 12 mm").
 //! - `matched`: gains found for a valve by the tuning procedure of
-//!   [`crate::control::tuning`] (`examples/tune_gains.rs`), applied alike to
+//!   [`crate::experiments::tuning`] (`examples/tune_gains.rs`), applied alike to
 //!   every controller, with ideal sensors and the readings as they are (the
 //!   `-v1` environments). One file per shipped valve file in `gains/`.
 //! - `noise-matched`: the same procedure under the realistic sensors, with
 //!   the `model` estimator and the seat logic ([`TuningSetup::noisy`], the
 //!   `-v2` environments). One file per shipped valve file in `gains/noise-matched/`.
 //!
-//! [`TuningSetup::noisy`]: crate::control::tuning::TuningSetup::noisy
+//! [`TuningSetup::noisy`]: crate::experiments::tuning::TuningSetup::noisy
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -23,7 +23,7 @@ use super::backstepping::BacksteppingGains;
 use super::ilc::IlcSettings;
 use super::pid::PidGains;
 use crate::error::{Error, Result};
-use crate::params::Params;
+use crate::physics::params::Params;
 
 /// The gains of every analytic controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -100,7 +100,7 @@ impl ControllerGains {
     }
 
     /// The shipped set `set` for the shipped valve file `valve` (one of
-    /// [`crate::params::VALVE_PRESETS`]); `printed` is the same for every valve.
+    /// [`crate::physics::params::VALVE_PRESETS`]); `printed` is the same for every valve.
     pub fn shipped(set: GainSet, valve: &str) -> Result<Self> {
         let (files, folder, allowed): (&[(&str, &str)], &str, &str) = match set {
             GainSet::Printed => return Ok(Self::printed()),
@@ -127,7 +127,7 @@ impl ControllerGains {
     /// The set `set` of the shipped valve file whose parameters equal
     /// `params`; other parameters have no shipped match (run `tune_gains`).
     pub fn matched_for(set: GainSet, params: &Params) -> Result<Self> {
-        let valve = crate::params::VALVE_PRESETS
+        let valve = crate::physics::params::VALVE_PRESETS
             .iter()
             .map(|(name, _)| *name)
             .find(|name| Params::preset(name).is_ok_and(|preset| preset == *params))
@@ -174,7 +174,7 @@ impl ControllerGains {
     /// Loads and validates a gain file (TOML).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = crate::params::read_bounded(path, crate::params::MAX_PARAMETER_FILE_BYTES)
+        let text = crate::physics::params::read_bounded(path, crate::physics::params::MAX_PARAMETER_FILE_BYTES)
             .map_err(|e| Error::GainFile { path: path.display().to_string(), message: e.to_string() })?;
         Self::from_toml(&text, &path.display().to_string())
     }
@@ -207,7 +207,7 @@ mod tests {
     #[test]
     fn a_gain_file_longer_than_the_bound_is_refused_by_path() {
         let path = std::env::temp_dir().join(format!("fvvha-long-gains-{}.toml", std::process::id()));
-        std::fs::write(&path, "#".repeat(crate::params::MAX_PARAMETER_FILE_BYTES as usize + 1)).unwrap();
+        std::fs::write(&path, "#".repeat(crate::physics::params::MAX_PARAMETER_FILE_BYTES as usize + 1)).unwrap();
         let error = ControllerGains::load(&path).unwrap_err().to_string();
         std::fs::remove_file(&path).unwrap();
         assert!(error.contains("fvvha-long-gains") && error.contains("longer than"), "{error}");

@@ -27,10 +27,10 @@ use super::backstepping::Backstepping;
 use super::gains::valve_lag;
 use super::Controller;
 use crate::error::{Error, Result};
-use crate::params::Params;
-use crate::plant::Model;
+use crate::physics::params::Params;
+use crate::physics::plant::Model;
+use crate::physics::sensors::Readings;
 use crate::reference::{deg_per_second, CycleAt, LiftSchedule, CYCLE_DEG};
-use crate::sensors::Readings;
 
 /// Width of one feed-forward bin \[deg CA\]: 3.5 ticks at 1200 r/min, 35 at 120 r/min.
 pub const BIN_DEG: f64 = 0.5;

@@ -7,21 +7,19 @@ pub mod gains;
 pub mod ilc;
 pub mod observer;
 pub mod pid;
-pub mod tuning;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::params::Params;
+use crate::physics::params::Params;
+use crate::physics::sensors::Readings;
 use crate::reference::LiftSchedule;
-use crate::sensors::Readings;
 pub use backstepping::{Backstepping, BacksteppingConfig, BacksteppingGains};
 pub use estimator::{Estimator, EstimatorConfig, EstimatorKind};
 pub use gains::{ControllerGains, GainSet};
 pub use ilc::{BifIlc, Ilc, IlcSettings};
 pub use observer::{Observer, ObserverGains};
 pub use pid::{Pid, PidGains};
-pub use tuning::TuningObjective;
 
 /// A valve-lift controller.
 pub trait Controller {

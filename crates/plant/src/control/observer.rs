@@ -16,9 +16,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::params::Params;
-use crate::plant::{Model, PlantState};
-use crate::sensors::Readings;
+use crate::physics::params::Params;
+use crate::physics::plant::{Model, PlantState};
+use crate::physics::sensors::Readings;
 
 /// Observer bandwidths (assumed: the paper gives no sigma_i or eps).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,7 +89,7 @@ impl Observer {
         let g = model.bristle_limit(self.velocity);
         let bristle_target = g.copysign(self.velocity);
         self.bristle =
-            bristle_target + (self.bristle - bristle_target) * crate::math::exp(-self.velocity.abs() / g * dt);
+            bristle_target + (self.bristle - bristle_target) * crate::physics::math::exp(-self.velocity.abs() / g * dt);
         self.lift += dt * (self.velocity + 2.0 * wo * e1);
         self.velocity += dt * (self.acceleration + wo * wo * e1);
 

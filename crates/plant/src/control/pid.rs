@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use super::estimator::{Estimator, EstimatorConfig};
 use super::Controller;
-use crate::params::Params;
+use crate::physics::params::Params;
+use crate::physics::sensors::Readings;
+use crate::physics::valve::{dead_zone_inverse, opening_range};
 use crate::reference::LiftSchedule;
-use crate::sensors::Readings;
-use crate::valve::{dead_zone_inverse, opening_range};
 
 /// PID gains. Units: the error e = x_1d - y in metres, the output is the
 /// desired real valve opening in normalized units (before the dead-zone
@@ -36,7 +36,7 @@ impl Default for PidGains {
 }
 
 impl PidGains {
-    pub fn validate(&self) -> crate::Result<()> {
+    pub fn validate(&self) -> crate::error::Result<()> {
         for (name, value) in [
             ("pid.kp", self.kp),
             ("pid.ki", self.ki),
@@ -44,7 +44,7 @@ impl PidGains {
             ("pid.derivative_filter", self.derivative_filter),
         ] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
+                return Err(crate::error::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
             }
         }
         Ok(())
@@ -64,7 +64,7 @@ pub struct Pid {
 }
 
 impl Pid {
-    pub fn new(gains: PidGains, nominal: Params, estimator: EstimatorConfig) -> crate::Result<Self> {
+    pub fn new(gains: PidGains, nominal: Params, estimator: EstimatorConfig) -> crate::error::Result<Self> {
         nominal.validate()?;
         gains.validate()?;
         let dt = nominal.control_period();

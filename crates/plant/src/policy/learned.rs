@@ -2,11 +2,14 @@
 //! policy choosing every agent step's action from the task's own observation,
 //! so the numbers it sees are those the Python environment gives an agent.
 
-use super::Policy;
-use crate::error::{Error, Result};
-use crate::metrics::CycleMetrics;
-use crate::sim::Trajectory;
-use crate::task::{StepOutcome, Task, TaskConfig, Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
+use super::{Policy, PolicyError};
+use crate::closed_loop::metrics::CycleMetrics;
+use crate::closed_loop::sim::Trajectory;
+use crate::experiments::cases::Case;
+use crate::physics::sensors::SensorConfig;
+use crate::task::{Scenario, StepOutcome, Task, TaskConfig, Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
+
+type Result<T> = std::result::Result<T, PolicyError>;
 
 /// A [`Task`] whose actions come from a [`Policy`].
 #[derive(Debug, Clone)]
@@ -34,20 +37,21 @@ impl Learned {
         let gains = if task.obs_dim() > OBSERVATION_NAMES.len() { &GAIN_FACTOR_NAMES[..] } else { &[] };
         let names: Vec<&str> = OBSERVATION_NAMES.iter().chain(gains).copied().collect();
         if policy.observation_names() != names.as_slice() {
-            return Err(Error::Config(format!(
-                "policy `{}` observes {:?}, the task gives {names:?}",
-                policy.name(),
-                policy.observation_names()
-            )));
+            return Err(PolicyError::TaskMismatch {
+                policy: policy.name().to_string(),
+                message: format!("it observes {:?}, the task gives {names:?}", policy.observation_names()),
+            });
         }
         if policy.action_dim() != task.action_dim() {
-            return Err(Error::Config(format!(
-                "policy `{}` gives {} action entries, the task's action mode {:?} takes {}",
-                policy.name(),
-                policy.action_dim(),
-                task.config().action_mode,
-                task.action_dim()
-            )));
+            return Err(PolicyError::TaskMismatch {
+                policy: policy.name().to_string(),
+                message: format!(
+                    "it gives {} action entries, the task's action mode {:?} takes {}",
+                    policy.action_dim(),
+                    task.config().action_mode,
+                    task.action_dim()
+                ),
+            });
         }
         Ok(Self { task, policy })
     }
@@ -64,14 +68,14 @@ impl Learned {
 
     /// Starts a new episode, as [`Task::reset`].
     pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
-        self.task.reset(seed)
+        Ok(self.task.reset(seed)?)
     }
 
     /// One agent step: the policy's action on the current observation, held
     /// for `decimation` ticks (each recorded into `recorder` if given).
     pub fn step(&mut self, recorder: Option<&mut Trajectory>) -> Result<StepOutcome> {
         let action = self.policy.act(self.task.observation())?;
-        self.task.step_recorded(action, recorder)
+        Ok(self.task.step_recorded(action, recorder)?)
     }
 
     /// Runs the episode of `seed` to its end.
@@ -87,5 +91,27 @@ impl Learned {
                 return Ok(episode);
             }
         }
+    }
+
+    /// Runs `case` with `policy` on top of its baseline, on the policy's
+    /// nominal plant with ideal sensors and no lift-error bound (as the
+    /// analytic controllers run), and returns the scored cycles.
+    pub fn run_case(policy: Policy, case: &Case) -> Result<Vec<CycleMetrics>> {
+        let trained = policy.task_config();
+        let (cycles, unscored) = case.schedule_for(trained.baseline);
+        let config = TaskConfig {
+            cycles: Some(cycles.len() as u64),
+            scenario: Scenario::Schedule { cycles },
+            randomize: Default::default(),
+            sensors: SensorConfig::default(),
+            max_episode_steps: None,
+            max_lift_error_mm: f64::MAX,
+            ..trained.clone()
+        };
+        let episode = Learned::new(policy, config)?.run_episode(0, None)?;
+        if let Some(Termination::NumericalFailure(message)) = episode.termination {
+            return Err(PolicyError::EpisodeFailed { case: case.name.to_string(), message });
+        }
+        Ok(episode.cycles.into_iter().skip(unscored).collect())
     }
 }

@@ -69,6 +69,15 @@ pub enum PolicyError {
     /// The network produced a non-finite action (for example from an overflow); it is never returned.
     #[error("policy `{policy}` produced a non-finite action entry {index} ({value})")]
     NonFiniteAction { policy: String, index: usize, value: f64 },
+    /// The policy does not fit the task it is asked to drive (observation names, action length).
+    #[error("policy `{policy}` does not fit the task: {message}")]
+    TaskMismatch { policy: String, message: String },
+    /// An episode under the policy ended in a numerical failure.
+    #[error("{case}: the episode failed: {message}")]
+    EpisodeFailed { case: String, message: String },
+    /// The task or closed loop under the policy rejected an input or failed.
+    #[error(transparent)]
+    Task(#[from] crate::error::Error),
 }
 
 impl PolicyError {
@@ -82,7 +91,12 @@ impl PolicyError {
             | Self::MissingTensor { path, .. }
             | Self::TensorShape { path, .. }
             | Self::TensorValue { path, .. } => *path = file.to_string(),
-            Self::ObservationLength { .. } | Self::NonFiniteObservation { .. } | Self::NonFiniteAction { .. } => {}
+            Self::ObservationLength { .. }
+            | Self::NonFiniteObservation { .. }
+            | Self::NonFiniteAction { .. }
+            | Self::TaskMismatch { .. }
+            | Self::EpisodeFailed { .. }
+            | Self::Task(_) => {}
         }
         error
     }

@@ -44,18 +44,18 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 
-use super::backstepping::BacksteppingGains;
-use super::gains::{valve_lag, ControllerGains};
-use super::ilc::IlcSettings;
-use super::pid::PidGains;
-use super::{AnyController, ControllerKind, ControllerOptions};
+use crate::closed_loop::metrics::CycleMetrics;
+use crate::closed_loop::sim::{ClosedLoop, SimConfig};
+use crate::control::backstepping::BacksteppingGains;
+use crate::control::gains::{valve_lag, ControllerGains};
+use crate::control::ilc::IlcSettings;
+use crate::control::pid::PidGains;
+use crate::control::{AnyController, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
-use crate::metrics::CycleMetrics;
-use crate::params::Params;
-use crate::plant::Model;
+use crate::physics::params::Params;
+use crate::physics::plant::Model;
+use crate::physics::sensors::SensorConfig;
 use crate::reference::{CycleSpec, LiftSchedule};
-use crate::sensors::SensorConfig;
-use crate::sim::{ClosedLoop, SimConfig};
 
 /// Settling cycles before the scored one.
 pub const SCORE_AFTER_CYCLES: u64 = 2;

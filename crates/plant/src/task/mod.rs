@@ -11,17 +11,16 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::cases::Case;
+use crate::closed_loop::metrics::CycleMetrics;
+use crate::closed_loop::sim::{ClosedLoop, SimConfig, Trajectory, DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
+use crate::control::BacksteppingGains;
 use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
-use crate::metrics::CycleMetrics;
-use crate::ode::Method;
-use crate::params::Params;
-use crate::reference::{CycleSpec, LiftSchedule};
-use crate::rng::Rng;
-use crate::sensors::{Readings, SensorConfig};
-use crate::sim::{ClosedLoop, SimConfig, Trajectory, DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
-use crate::BacksteppingGains;
+use crate::physics::ode::Method;
+use crate::physics::params::Params;
+use crate::physics::rng::Rng;
+use crate::physics::sensors::{Readings, SensorConfig};
+use crate::reference::{paper, CycleSpec, LiftSchedule};
 
 /// What the agent's action acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -79,7 +78,6 @@ impl Scenario {
 
     /// The schedule of one episode; `rng` is used only by `Random`.
     pub fn schedule(&self, rng: &mut Rng) -> Result<LiftSchedule> {
-        let cases = || Case::paper_cases();
         match self {
             Self::Steady { rpm, lift_mm } => LiftSchedule::steady(CycleSpec::paper(*rpm, lift_mm * 1e-3)),
             Self::Random { rpm, lift_mm, duration_deg } => {
@@ -95,8 +93,8 @@ impl Scenario {
                 spec.duration = draw("scenario.duration_deg", *duration_deg)?;
                 LiftSchedule::steady(spec)
             }
-            Self::TransientLift => LiftSchedule::new(cases().swap_remove(5).cycles),
-            Self::TransientSpeed => LiftSchedule::new(cases().swap_remove(6).cycles),
+            Self::TransientLift => LiftSchedule::new(paper::transient_lift()),
+            Self::TransientSpeed => LiftSchedule::new(paper::transient_speed()),
             Self::Schedule { cycles } => LiftSchedule::new(cycles.clone()),
         }
     }
@@ -750,7 +748,7 @@ mod tests {
         // Integrated as valve error, the residual would add its own flow over
         // the 3000 ticks: 0.5 opening units at the mean valve flow gain.
         let p = Params::default();
-        let flow_per_unit = crate::plant::Model::new(p).unwrap().valve_flow_per_opening(0.5 * (p.p_h - p.p_l));
+        let flow_per_unit = crate::physics::plant::Model::new(p).unwrap().valve_flow_per_opening(0.5 * (p.p_h - p.p_l));
         let as_error = 0.5 * flow_per_unit * 3000.0 * p.control_period() / 1e-6;
         assert!(
             with - without < 0.5 * as_error,

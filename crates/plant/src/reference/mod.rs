@@ -1,5 +1,6 @@
-//! Reference engine-valve lifts (Fig. 2, section 2) and the tuned reference of
-//! eqs. (18)-(20).
+//! Layer 2, the lift reference: reference engine-valve lifts (Fig. 2,
+//! section 2), the tuned reference of eqs. (18)-(20), the paper's cycle
+//! schedules ([`paper`]) and level crossings ([`crossings`]).
 //!
 //! One engine cycle is 720 deg CA and lasts 120/rpm s. Within it the valve
 //! opens at `open_angle`, rises over `ramp` deg CA, dwells at `max_lift` and
@@ -8,6 +9,9 @@
 //! lift, velocity and acceleration are continuous (the controller
 //! differentiates the reference twice, eq. 30); the jerk it also uses (for the
 //! time derivative of alpha_2, eq. 39) is bounded.
+
+pub mod crossings;
+pub mod paper;
 
 use serde::{Deserialize, Serialize};
 

@@ -7,7 +7,7 @@
 //! x_s'' = w_n^2 (u_d - x_s) - 2 zeta w_n x_s'), which is what the phase-delay
 //! and integral-flow compensations exist for.
 
-use crate::params::Params;
+use crate::physics::params::Params;
 
 /// Dead band of eq. (13), read as its physical meaning (docs/physics.md): opening 0 for
 /// b- < x_s < b+, x_s - b+ above, x_s - b- below.
@@ -33,7 +33,7 @@ pub fn opening_range(p: &Params) -> (f64, f64) {
 /// Phi_r = e^{x/eps} / (e^{x/eps} + e^{-x/eps}) = 1 / (1 + e^{-2x/eps}) and Phi_l = 1 - Phi_r.
 #[inline]
 pub fn dead_zone_inverse(x_v: f64, p: &Params) -> f64 {
-    let phi_r = 1.0 / (1.0 + crate::math::exp(-2.0 * x_v / p.dzi_eps));
+    let phi_r = 1.0 / (1.0 + crate::physics::math::exp(-2.0 * x_v / p.dzi_eps));
     let phi_l = 1.0 - phi_r;
     (x_v + p.dzi_m_r * p.dzi_b_r) / p.dzi_m_r * phi_r + (x_v + p.dzi_m_l * p.dzi_b_l) / p.dzi_m_l * phi_l
 }

@@ -6,15 +6,15 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::closed_loop::metrics::{CycleAccumulator, CycleMetrics};
 use crate::control::{AnyController, Controller};
 use crate::error::{require_finite, Error, Result};
-use crate::metrics::{CycleAccumulator, CycleMetrics};
-use crate::ode::Method;
-use crate::params::Params;
-use crate::plant::{project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS};
+use crate::physics::ode::Method;
+use crate::physics::params::Params;
+use crate::physics::plant::{project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS};
+use crate::physics::sensors::{Readings, SensorConfig, Sensors};
+use crate::physics::valve::ProportionalValve;
 use crate::reference::LiftSchedule;
-use crate::sensors::{Readings, SensorConfig, Sensors};
-use crate::valve::ProportionalValve;
 
 /// Substeps per control tick of the default integrator (RK4); chosen by the
 /// accuracy comparison in `tests/integrator_accuracy.rs` (docs/performance.md).

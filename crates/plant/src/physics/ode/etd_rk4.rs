@@ -52,7 +52,7 @@ fn coefficients(z: f64) -> Coefficients {
         return RK4;
     }
     let w = 0.5 * z;
-    let e_half = crate::math::exp(w);
+    let e_half = crate::physics::math::exp(w);
     if z.abs() < 1.0 {
         let horner = |k: usize, x: f64| SERIES.iter().rev().fold(0.0, |acc, c| acc * x + c[k]);
         return Coefficients { e_half, half_phi1: horner(0, w), f1: horner(1, z), f2: horner(2, z), f3: horner(3, z) };

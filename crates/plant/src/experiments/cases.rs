@@ -6,23 +6,19 @@
 
 use serde::Serialize;
 
-use crate::control::tuning::ILC_LEARNING_CYCLES;
+use crate::closed_loop::metrics::CycleMetrics;
+use crate::closed_loop::sim::{ClosedLoop, SimConfig};
 use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
-use crate::error::{Error, Result};
-use crate::metrics::CycleMetrics;
-use crate::params::Params;
-use crate::policy::{Learned, Policy};
+use crate::error::Result;
+use crate::experiments::tuning::ILC_LEARNING_CYCLES;
+use crate::physics::params::Params;
+use crate::physics::sensors::SensorConfig;
+use crate::reference::paper::{self, SETTLING_CYCLES};
 use crate::reference::{CycleSpec, LiftSchedule};
-use crate::sensors::SensorConfig;
-use crate::sim::{ClosedLoop, SimConfig};
-use crate::task::{Scenario, TaskConfig, Termination};
 
 /// The controllers the paper compares, and BIF+ILC.
 pub const PAPER_CONTROLLERS: [ControllerKind; 4] =
     [ControllerKind::Bif, ControllerKind::NoBif, ControllerKind::Pid, ControllerKind::BifIlc];
-
-/// Cycles run before measuring, so the delay compensation has one cycle to measure.
-pub const SETTLING_CYCLES: usize = 1;
 
 /// One experiment: a cycle schedule whose first cycles settle.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,34 +29,37 @@ pub struct Case {
     pub cycles: Vec<CycleSpec>,
 }
 
-fn repeat(spec: CycleSpec, n: usize) -> impl Iterator<Item = CycleSpec> {
-    std::iter::repeat_n(spec, n)
-}
-
 impl Case {
     /// Steady operation: a settling cycle and `measured` cycles.
     pub fn steady(name: &'static str, rpm: f64, lift_mm: f64, measured: usize) -> Self {
-        Self { name, cycles: repeat(CycleSpec::paper(rpm, lift_mm * 1e-3), SETTLING_CYCLES + measured).collect() }
+        Self { name, cycles: paper::steady(rpm, lift_mm, measured) }
     }
 
-    /// Blocks of `per_block` cycles at each (rpm, lift mm), after settling on the first.
-    pub fn transient(name: &'static str, blocks: &[(f64, f64)], per_block: usize) -> Self {
-        let spec = |&(rpm, lift_mm): &(f64, f64)| CycleSpec::paper(rpm, lift_mm * 1e-3);
-        let settle = repeat(spec(&blocks[0]), SETTLING_CYCLES);
-        Self { name, cycles: settle.chain(blocks.iter().flat_map(|b| repeat(spec(b), per_block))).collect() }
+    /// Case 1 at `lift_mm`: 1200 r/min, 5 measured cycles.
+    pub fn case1(lift_mm: f64) -> Self {
+        Self::steady("case1", 1200.0, lift_mm, 5)
     }
 
-    /// The paper's cases as run by `examples/paper_cases.rs`.
+    /// Case 2: 120 r/min, 12 mm, 5 measured cycles.
+    pub fn case2() -> Self {
+        Self::steady("case2", 120.0, 12.0, 5)
+    }
+
+    /// Case 3: the maximum lift changing between cycles ([`paper::transient_lift`]).
+    pub fn case3() -> Self {
+        Self { name: "case3", cycles: paper::transient_lift() }
+    }
+
+    /// Case 4: the engine speed changing between cycles ([`paper::transient_speed`]).
+    pub fn case4() -> Self {
+        Self { name: "case4", cycles: paper::transient_speed() }
+    }
+
+    /// The paper's cases as run by `examples/paper_cases.rs`: case 1 at 12,
+    /// 10, 8 and 5 mm, then cases 2, 3 and 4.
     pub fn paper_cases() -> Vec<Case> {
-        let mut cases: Vec<Case> =
-            [12.0, 10.0, 8.0, 5.0].iter().map(|&lift| Case::steady("case1", 1200.0, lift, 5)).collect();
-        cases.push(Case::steady("case2", 120.0, 12.0, 5));
-        cases.push(Case::transient(
-            "case3",
-            &[(1200.0, 12.0), (1200.0, 8.0), (1200.0, 10.0), (1200.0, 5.0), (1200.0, 12.0)],
-            3,
-        ));
-        cases.push(Case::transient("case4", &[(1200.0, 12.0), (120.0, 12.0), (1200.0, 12.0)], 3));
+        let mut cases: Vec<Case> = [12.0, 10.0, 8.0, 5.0].into_iter().map(Case::case1).collect();
+        cases.extend([Case::case2(), Case::case3(), Case::case4()]);
         cases
     }
 
@@ -74,9 +73,12 @@ impl Case {
         let learning = ILC_LEARNING_CYCLES as usize;
         let first = self.cycles[0];
         if self.cycles.iter().all(|c| *c == first) {
-            (repeat(first, learning).collect(), learning - 1)
+            (vec![first; learning], learning - 1)
         } else {
-            (repeat(first, learning).chain(self.cycles[SETTLING_CYCLES..].iter().copied()).collect(), learning)
+            (
+                std::iter::repeat_n(first, learning).chain(self.cycles[SETTLING_CYCLES..].iter().copied()).collect(),
+                learning,
+            )
         }
     }
 
@@ -116,28 +118,6 @@ impl Case {
             cycles.extend(self.run(kind, params, gains, options, config)?);
         }
         Ok(cycles)
-    }
-
-    /// Runs the case with `policy` on top of its baseline, on the policy's
-    /// nominal plant with ideal sensors and no lift-error bound (as the
-    /// analytic controllers run), and returns the scored cycles.
-    pub fn run_policy(&self, policy: Policy) -> Result<Vec<CycleMetrics>> {
-        let trained = policy.task_config();
-        let (cycles, unscored) = self.schedule_for(trained.baseline);
-        let config = TaskConfig {
-            cycles: Some(cycles.len() as u64),
-            scenario: Scenario::Schedule { cycles },
-            randomize: Default::default(),
-            sensors: SensorConfig::default(),
-            max_episode_steps: None,
-            max_lift_error_mm: f64::MAX,
-            ..trained.clone()
-        };
-        let episode = Learned::new(policy, config)?.run_episode(0, None)?;
-        if let Some(Termination::NumericalFailure(message)) = episode.termination {
-            return Err(Error::Config(format!("{}: the episode failed: {message}", self.name)));
-        }
-        Ok(episode.cycles.into_iter().skip(unscored).collect())
     }
 }
 

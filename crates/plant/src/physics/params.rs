@@ -300,10 +300,10 @@ pub const MAX_DEAD_TIME_TICKS: usize = 10_000;
 /// The valve parameter files shipped with the crate (`crates/plant/params/`),
 /// by name; each changes only the valve of the default parameters.
 pub const VALVE_PRESETS: [(&str, &str); 4] = [
-    ("default-valve", include_str!("../params/default-valve.toml")),
-    ("ideal-valve", include_str!("../params/ideal-valve.toml")),
-    ("slow-valve", include_str!("../params/slow-valve.toml")),
-    ("fast-valve", include_str!("../params/fast-valve.toml")),
+    ("default-valve", include_str!("../../params/default-valve.toml")),
+    ("ideal-valve", include_str!("../../params/ideal-valve.toml")),
+    ("slow-valve", include_str!("../../params/slow-valve.toml")),
+    ("fast-valve", include_str!("../../params/fast-valve.toml")),
 ];
 
 impl Params {

@@ -1,13 +1,13 @@
 use nalgebra::Matrix2;
 
 use super::*;
+use crate::closed_loop::sim::ClosedLoop;
 use crate::control::{
     AnyController, BacksteppingGains, ControllerGains, ControllerKind, ControllerOptions, EstimatorConfig,
     EstimatorKind, GainSet,
 };
-use crate::params::Params;
-use crate::sensors::Readings;
-use crate::sim::ClosedLoop;
+use crate::physics::params::Params;
+use crate::physics::sensors::Readings;
 
 /// The default valve file: 0.3 ms dead time, 200 Hz spool.
 const DEFAULT_VALVE: &str = "default-valve";

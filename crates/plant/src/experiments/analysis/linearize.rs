@@ -5,12 +5,12 @@
 use nalgebra::{Complex, DMatrix, DVector};
 
 use super::state::{pack_state, state_layout, unpack_state};
+use crate::closed_loop::sim::ClosedLoop;
 use crate::control::AnyController;
 use crate::error::{Error, Result};
-use crate::params::Params;
-use crate::plant::Model;
-use crate::sensors::SensorConfig;
-use crate::sim::ClosedLoop;
+use crate::physics::params::Params;
+use crate::physics::plant::Model;
+use crate::physics::sensors::SensorConfig;
 
 /// The spool limit x_v'max of the loop without stops \[opening units\]: far
 /// beyond any command or spool position a tick of the loop reaches, so no
@@ -71,7 +71,7 @@ fn stops_removed(params: &Params) -> Params {
 /// spool limit is [`UNSATURATED_SPOOL_LIMIT`] in the plant's parameters (the
 /// command clamp of [`ClosedLoop::tick`], the valve's stops, the plant's
 /// spool interpolant) and in the controller's nominal ones (the opening
-/// clamp of [`crate::valve::opening_range`] and the command clamp of
+/// clamp of [`crate::physics::valve::opening_range`] and the command clamp of
 /// backstepping, BIF+ILC and PID). Everything else (state, time, gains,
 /// measured delay) is that of `sim`.
 pub fn without_stops(sim: &ClosedLoop) -> Result<ClosedLoop> {

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::plant::PlantState;
-use crate::rng::Rng;
+use crate::physics::plant::PlantState;
+use crate::physics::rng::Rng;
 
 /// Noise and resolution of one sensor channel (both 0 = ideal).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -90,7 +90,7 @@ impl SensorConfig {
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let file_error = |message: String| Error::ParameterFile { path: path.display().to_string(), message };
-        let text = crate::params::read_bounded(path, crate::params::MAX_PARAMETER_FILE_BYTES)
+        let text = crate::physics::params::read_bounded(path, crate::physics::params::MAX_PARAMETER_FILE_BYTES)
             .map_err(|e| file_error(e.to_string()))?;
         let config: Self = toml::from_str(&text).map_err(|e| file_error(e.to_string()))?;
         config.validate()?;
@@ -182,7 +182,7 @@ impl Sensors {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::Params;
+    use crate::physics::params::Params;
 
     #[test]
     fn ideal_noisy_and_quantized_channels() {

@@ -1,11 +1,11 @@
 //! Operating points on a cycle of the paper's case 1 (1200 r/min, 12 mm),
 //! and the controller under test put into a snapshot there.
 
+use crate::closed_loop::sim::{ClosedLoop, SimConfig};
 use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
-use crate::params::Params;
+use crate::physics::params::Params;
 use crate::reference::{deg_per_second, CycleSpec, LiftSchedule};
-use crate::sim::{ClosedLoop, SimConfig};
 
 /// Engine speed of the operating-point cycle \[r/min\] (paper case 1).
 pub const CASE_RPM: f64 = 1200.0;
@@ -61,7 +61,7 @@ pub fn case_loop(params: Params, kind: ControllerKind, gains: &ControllerGains) 
 /// As [`case_loop`], with the estimator and the seat logic of `options`
 /// (e.g. [`ControllerOptions::v2`]). The sensors stay ideal: their noise is
 /// an input of the loop, not a state, and the linearization needs a
-/// deterministic tick (module doc of [`crate::analysis`]).
+/// deterministic tick (module doc of [`crate::experiments::analysis`]).
 pub fn case_loop_with(
     params: Params,
     kind: ControllerKind,

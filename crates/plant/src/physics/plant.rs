@@ -6,9 +6,9 @@
 //! parameters. Where the printed equations cannot be used literally the
 //! choice taken is named next to the code and explained in docs/physics.md.
 
-use crate::ode::{Method, OdeSystem};
-use crate::params::Params;
-use crate::valve::dead_band;
+use crate::physics::ode::{Method, OdeSystem};
+use crate::physics::params::Params;
+use crate::physics::valve::dead_band;
 
 /// Number of plant state variables.
 pub const STATE_DIM: usize = 6;
@@ -74,7 +74,7 @@ pub struct Model {
 
 impl Model {
     /// Validates the parameters and prepares them.
-    pub fn new(params: Params) -> crate::Result<Self> {
+    pub fn new(params: Params) -> crate::error::Result<Self> {
         params.validate()?;
         let p = params;
         Ok(Self {
@@ -178,7 +178,7 @@ impl Model {
             // The Stribeck term no longer changes the sum in double precision.
             return self.params.alpha0;
         }
-        self.params.alpha0 + self.params.alpha1 * crate::math::exp(-r2)
+        self.params.alpha0 + self.params.alpha1 * crate::physics::math::exp(-r2)
     }
 
     /// Bristle rate dz/dt = v - |v| z / g(v), eq. (22) \[m/s\].
@@ -198,7 +198,7 @@ impl Model {
         if lift == 0.0 {
             return mu; // seated: delta = e^0, skip the call
         }
-        mu * crate::math::exp(lift * self.inv_four_x_max)
+        mu * crate::physics::math::exp(lift * self.inv_four_x_max)
     }
 
     /// d delta / d y divided by delta, eq. (16) \[1/m\].
@@ -427,7 +427,7 @@ impl PlantOverSubstep<'_> {
         let [p_b_rate, _, p_d_rate] = model.pressure_rates(s, 0.0, 0.0);
         let [w_b, w_d] = *tick.port_weights.get_or_insert_with(|| {
             let (j_b, j_d) = model.port_rates(s);
-            [h * crate::math::phi1(j_b * h), h * crate::math::phi1(j_d * h)]
+            [h * crate::physics::math::phi1(j_b * h), h * crate::physics::math::phi1(j_d * h)]
         });
         let chamber_c = ChamberC { substep: self, p_b: s.p_b, p_d: s.p_d };
         let mut p_c = [s.p_c];

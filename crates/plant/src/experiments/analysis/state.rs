@@ -36,10 +36,10 @@
 
 use nalgebra::DVector;
 
+use crate::closed_loop::sim::ClosedLoop;
 use crate::control::{AnyController, BifIlc, Estimator, EstimatorKind};
 use crate::error::{Error, Result};
-use crate::sensors::Readings;
-use crate::sim::ClosedLoop;
+use crate::physics::sensors::Readings;
 
 /// One entry of the packed state.
 #[derive(Debug, Clone, PartialEq)]

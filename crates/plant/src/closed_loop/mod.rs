@@ -1,0 +1,6 @@
+//! Layer 4, the closed loop: plant, valve, sensors, controller and reference
+//! stepped tick by tick ([`sim`]), and what each engine cycle measured
+//! ([`metrics`]).
+
+pub mod metrics;
+pub mod sim;

@@ -1,0 +1,98 @@
+//! `NativePolicy`: an exported policy evaluated in Rust.
+
+use fvvha_plant::{Policy, PolicyError};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+use crate::errors::{detached, guarded, policy_to_py, InvalidInputError};
+
+/// An exported policy (`python -m agents.export`), evaluated in Rust.
+#[pyclass(module = "fvvha_gym._core")]
+pub(crate) struct NativePolicy {
+    pub(crate) policy: Policy,
+}
+
+#[pymethods]
+impl NativePolicy {
+    /// Loads and checks the policy file at `path`.
+    #[new]
+    fn new(path: std::path::PathBuf) -> PyResult<Self> {
+        guarded("NativePolicy()", || Policy::load(&path).map(|policy| Self { policy }).map_err(policy_to_py))
+    }
+
+    #[getter]
+    fn name(&self) -> PyResult<String> {
+        guarded("NativePolicy.name", || Ok(self.policy.name().to_string()))
+    }
+    #[getter]
+    fn algorithm(&self) -> PyResult<String> {
+        guarded("NativePolicy.algorithm", || Ok(self.policy.metadata().algorithm.clone()))
+    }
+    #[getter]
+    fn env_id(&self) -> PyResult<String> {
+        guarded("NativePolicy.env_id", || Ok(self.policy.metadata().env_id.clone()))
+    }
+    /// The keyword arguments of the training run, as JSON.
+    #[getter]
+    fn env_kwargs(&self) -> PyResult<String> {
+        guarded("NativePolicy.env_kwargs", || Ok(self.policy.metadata().env_kwargs.to_string()))
+    }
+    /// The resolved task configuration of the training run, as JSON.
+    #[getter]
+    fn task_config(&self) -> PyResult<String> {
+        guarded("NativePolicy.task_config", || {
+            Ok(serde_json::to_string(self.policy.task_config()).expect("the task configuration serializes"))
+        })
+    }
+    #[getter]
+    fn observation_names(&self) -> PyResult<Vec<String>> {
+        guarded("NativePolicy.observation_names", || Ok(self.policy.observation_names().to_vec()))
+    }
+    #[getter]
+    fn obs_dim(&self) -> PyResult<usize> {
+        guarded("NativePolicy.obs_dim", || Ok(self.policy.obs_dim()))
+    }
+    #[getter]
+    fn action_dim(&self) -> PyResult<usize> {
+        guarded("NativePolicy.action_dim", || Ok(self.policy.action_dim()))
+    }
+    #[getter]
+    fn layer_sizes(&self) -> PyResult<Vec<usize>> {
+        guarded("NativePolicy.layer_sizes", || Ok(self.policy.layer_sizes()))
+    }
+
+    /// The actions of a batch of raw observations (rows), with the GIL released.
+    fn predict<'py>(
+        &mut self,
+        py: Python<'py>,
+        observations: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded("NativePolicy.predict", || {
+            let (rows, columns) = observations.as_array().dim();
+            let (obs_dim, action_dim) = (self.policy.obs_dim(), self.policy.action_dim());
+            if columns != obs_dim {
+                return Err(policy_to_py(PolicyError::ObservationLength { expected: obs_dim, found: columns }));
+            }
+            let values = observations
+                .as_slice()
+                .map_err(|_| InvalidInputError::new_err("observations must be a C-contiguous float64 array"))?;
+            let policy = &mut self.policy;
+            let actions = detached(py, move || -> Result<_, PolicyError> {
+                let mut actions = Array2::<f64>::zeros((rows, action_dim));
+                for (row, (observation, mut action)) in values.chunks_exact(obs_dim).zip(actions.rows_mut()).enumerate()
+                {
+                    match policy.act(observation) {
+                        Ok(values) => action.iter_mut().zip(values).for_each(|(a, v)| *a = *v),
+                        Err(e) => return Ok(Err((row, e))),
+                    }
+                }
+                Ok(Ok(actions))
+            })?;
+            match actions {
+                Ok(actions) => Ok(actions.into_pyarray(py)),
+                Err((row, e)) => Err(InvalidInputError::new_err(format!("observation row {row}: {e}"))),
+            }
+        })
+    }
+}
