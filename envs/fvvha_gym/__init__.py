@@ -29,7 +29,8 @@ from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, ValveLiftEnv, cycle_in
 from .policy import NativePolicy
 from .vector import ValveLiftVectorEnv
 
-__version__ = "0.1.0"
+#: The package version: the workspace version of ``Cargo.toml``, compiled into the core.
+__version__: str = _core.__version__
 
 #: The variants by name: keyword arguments shared by their ``-v0``, ``-v1`` and ``-v2`` ids.
 _VARIANT_KWARGS: dict[str, dict[str, Any]] = {

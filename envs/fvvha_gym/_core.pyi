@@ -33,6 +33,7 @@ __all__ = [
     "valve_params",
 ]
 
+__version__: str
 OBS_BOUND: float
 CYCLE_METRIC_NAMES: list[str]
 TERMINATION_LIFT_ERROR: int

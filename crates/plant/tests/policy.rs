@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use fvvha_plant::policy::{Learned, Policy, PolicyError, METADATA_KEY};
 use fvvha_plant::task::{OBSERVATION_NAMES, OBS_BOUND};
-use fvvha_plant::{Error, TaskConfig};
+use fvvha_plant::TaskConfig;
 use safetensors::Dtype;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};

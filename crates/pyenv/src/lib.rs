@@ -3,12 +3,12 @@
 //! controllers live in the plant crate. Errors of the plant crate map one
 //! variant to one Python exception class. No panic reaches Python: every
 //! entry point (function, constructor, method and getter) runs its body in
-//! `guarded`, which turns a panic into [`InternalError`] naming the
+//! `guarded`, which turns a panic into `InternalError` naming the
 //! operation, so pyo3's `PanicException` (a `BaseException`) never escapes.
 //!
-//! One file per concern: [`errors`] (exceptions and guards), [`params`]
-//! (parameters, gains, sensors), [`batch`] (the task batch), [`simulation`]
-//! (`simulate`) and [`policy`] (the native policy).
+//! One file per concern: `errors.rs` (exceptions and guards), `params.rs`
+//! (parameters, gains, sensors), `batch.rs` (the task batch), `simulation.rs`
+//! (`simulate`) and `policy.rs` (the native policy).
 
 mod batch;
 mod errors;
@@ -55,6 +55,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NumericalFailureError", py.get_type::<NumericalFailureError>())?;
     m.add("PolicyFileError", py.get_type::<PolicyFileError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("OBS_BOUND", OBS_BOUND)?;
     m.add("CYCLE_METRIC_NAMES", CycleMetrics::NAMES.to_vec())?;
     m.add("TERMINATION_LIFT_ERROR", TERMINATION_LIFT_ERROR)?;

@@ -74,14 +74,16 @@ pub struct TickReport {
     pub completed_cycle: Option<CycleMetrics>,
 }
 
-/// The closed-loop simulation.
+/// The closed-loop simulation, generic over the controller: the shipped
+/// ones ([`AnyController`], the default) or any type implementing
+/// [`Controller`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct ClosedLoop {
+pub struct ClosedLoop<C: Controller = AnyController> {
     /// The plant's true parameters (the controller holds its nominal set).
     pub(crate) model: Model,
     config: SimConfig,
     schedule: LiftSchedule,
-    controller: AnyController,
+    controller: C,
     pub(crate) state: PlantState,
     pub(crate) valve: ProportionalValve,
     sensors: Sensors,
@@ -91,8 +93,8 @@ pub struct ClosedLoop {
     failure: Option<Error>,
 }
 
-impl ClosedLoop {
-    pub fn new(params: Params, controller: AnyController, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
+impl<C: Controller> ClosedLoop<C> {
+    pub fn new(params: Params, controller: C, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
         let model = Model::new(params)?;
         if !(1..=MAX_SUBSTEPS).contains(&config.substeps) {
             return Err(Error::InvalidInput {
@@ -142,11 +144,11 @@ impl ClosedLoop {
     pub fn spool(&self) -> f64 {
         self.valve.spool
     }
-    pub fn controller(&self) -> &AnyController {
+    pub fn controller(&self) -> &C {
         &self.controller
     }
     /// For changing gains between ticks.
-    pub fn controller_mut(&mut self) -> &mut AnyController {
+    pub fn controller_mut(&mut self) -> &mut C {
         &mut self.controller
     }
     pub fn time(&self) -> f64 {

@@ -201,7 +201,7 @@ const SEATED_LIFT: f64 = 1e-5;
 /// The backstepping controller and its internal state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Backstepping {
-    pub config: BacksteppingConfig,
+    config: BacksteppingConfig,
     pub(crate) nominal: Model,
     dt: f64,
     pub(crate) observer: Observer,
@@ -237,6 +237,17 @@ impl Backstepping {
 
     pub fn gains(&self) -> &BacksteppingGains {
         &self.config.gains
+    }
+
+    /// The validated configuration; change it through [`Self::set_gains`]
+    /// and [`Self::set_integral_flow`].
+    pub fn config(&self) -> &BacksteppingConfig {
+        &self.config
+    }
+
+    /// Switches the integral-flow-error term (eqs. 40-42) on (BIF) or off (noBIF).
+    pub fn set_integral_flow(&mut self, on: bool) {
+        self.config.integral_flow = on;
     }
 
     /// Replaces the gains between ticks (for gain scheduling).

@@ -124,7 +124,7 @@ impl EstimatorConfig {
 /// The estimator and its state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimator {
-    pub config: EstimatorConfig,
+    config: EstimatorConfig,
     /// `lowpass`: the filter's weight per tick, 1 - exp(-2 pi f_c dt).
     weight: f64,
     /// The last estimate (`lowpass`: every channel; `model`: P_B^, P_D^).
@@ -132,6 +132,11 @@ pub struct Estimator {
 }
 
 impl Estimator {
+    /// The validated configuration.
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.config
+    }
+
     /// The estimator for a loop of period `dt` \[s\].
     pub fn new(config: EstimatorConfig, dt: f64) -> Result<Self> {
         config.validate()?;

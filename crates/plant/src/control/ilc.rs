@@ -264,7 +264,7 @@ mod tests {
 
     #[test]
     fn learning_adds_the_led_error_and_reset_forgets() {
-        let schedule = LiftSchedule::steady(crate::CycleSpec::paper(1200.0, 0.012)).unwrap();
+        let schedule = LiftSchedule::steady(crate::reference::CycleSpec::paper(1200.0, 0.012)).unwrap();
         let dt = 2e-5;
         let settings = IlcSettings { lead_ticks: 0.0, learning_gain: 0.5, q_filter_deg: 0.01, landing_share: 0.0 };
         let mut ilc = Ilc::new(settings, dt).unwrap();

@@ -20,7 +20,7 @@
 //! let mut learned = Learned::new(policy, config)?;
 //! let episode = learned.run_episode(0, None)?;
 //! println!("{} cycles, last RMS error {:.4} mm", episode.cycles.len(), episode.cycles[1].rms_error * 1e3);
-//! # Ok::<(), fvvha_plant::Error>(())
+//! # Ok::<(), fvvha_plant::PolicyError>(())
 //! ```
 
 mod file;

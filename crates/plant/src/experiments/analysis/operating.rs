@@ -117,6 +117,6 @@ pub fn with_gains(snapshot: &ClosedLoop, kind: ControllerKind, gains: &Controlle
         .as_backstepping_mut()
         .ok_or(Error::Config("replacing gains needs a backstepping controller".into()))?;
     controller.set_gains(backstepping_gains)?;
-    controller.config.integral_flow = integral_flow;
+    controller.set_integral_flow(integral_flow);
     Ok(sim)
 }

@@ -123,7 +123,7 @@ fn visit(sim: &mut ClosedLoop, f: &mut impl FnMut(&'static str, Option<usize>, f
             f("observer.matched_disturbance", None, DISTURBANCE, &mut o.matched_disturbance);
             let p_l = b.nominal().p_l;
             visit_estimator(&mut b.estimator, false, readings, p_l, f);
-            if b.config.integral_flow {
+            if b.config().integral_flow {
                 f("backstepping.integral_flow_error", None, FLOW_ERROR, &mut b.integral_flow_error);
             }
             f("backstepping.previous_command", None, OPENING, &mut b.previous_command);
@@ -156,7 +156,7 @@ fn visit_estimator(
     p_l: f64,
     f: &mut impl FnMut(&'static str, Option<usize>, f64, &mut f64),
 ) {
-    let (channels, start): (&[Channel], Readings) = match (estimator.config.kind, lift_only) {
+    let (channels, start): (&[Channel], Readings) = match (estimator.config().kind, lift_only) {
         (EstimatorKind::Measured, _) | (EstimatorKind::Model, true) => return,
         (EstimatorKind::Lowpass, true) => (&LOWPASS_CHANNELS[..1], readings),
         (EstimatorKind::Lowpass, false) => (&LOWPASS_CHANNELS, readings),

@@ -314,7 +314,7 @@ fn v2_bif_estimator_is_stable_and_the_loop_is_at_top_and_closing() {
         let lin = linearize_tick(&sim).unwrap();
         assert!(!lin.saturated, "{point:?}: the trajectory is clamped");
         let b = sim.controller().as_backstepping().unwrap();
-        let (p_c, velocity, l) = (sim.state().p_c, b.observer().velocity, b.estimator.config.pressure_correction);
+        let (p_c, velocity, l) = (sim.state().p_c, b.observer().velocity, b.estimator.config().pressure_correction);
         let mut next = sim.clone();
         next.tick(0.0).unwrap();
         let x = estimate(&next).unwrap();

@@ -1,0 +1,203 @@
+//! What defines a task: the action, the baseline, the scenario, the
+//! randomization, sensors, reward weights and limits, with their validation.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::randomization::randomized;
+use super::reward::RewardWeights;
+use super::scenario::Scenario;
+use crate::closed_loop::sim::{DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
+use crate::control::{ControllerGains, ControllerKind, ControllerOptions};
+use crate::error::{Error, Result};
+use crate::physics::ode::Method;
+use crate::physics::params::Params;
+use crate::physics::sensors::SensorConfig;
+
+/// What the agent's action acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ActionMode {
+    /// One entry: a valve-command residual (times `residual_scale`).
+    #[serde(rename = "residual")]
+    Residual,
+    /// Four entries: log-scaled factors on k_1, k_2 (k_2s1 and k_2s2), k_vs
+    /// (k_vs1 and k_vs2) and k_vc.
+    #[serde(rename = "gains")]
+    Gains,
+    /// The residual followed by the four gain factors.
+    #[serde(rename = "residual+gains")]
+    ResidualGains,
+}
+
+impl ActionMode {
+    pub(super) fn has_residual(self) -> bool {
+        self != Self::Gains
+    }
+    pub(super) fn has_gains(self) -> bool {
+        self != Self::Residual
+    }
+    /// Length of the action vector.
+    pub fn action_dim(self) -> usize {
+        usize::from(self.has_residual()) + if self.has_gains() { GAIN_FACTORS } else { 0 }
+    }
+}
+
+/// Number of schedulable gain factors (k_1, k_2, k_vs, k_vc).
+pub const GAIN_FACTORS: usize = 4;
+
+/// Everything that defines a task. Deserialized from the Python keyword
+/// arguments; unknown keys are rejected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    pub action_mode: ActionMode,
+    /// The analytic controller under the agent.
+    pub baseline: ControllerKind,
+    /// The gains of every analytic controller (default: matched to the default valve).
+    pub gains: ControllerGains,
+    /// Control ticks per agent step (the action is held in between), at most [`MAX_DECIMATION`].
+    pub decimation: u64,
+    /// Valve-command units of a residual action of 1 (range +-10).
+    pub residual_scale: f64,
+    /// Gain factors span [1/gain_range, gain_range] (action -1..1, log-scaled).
+    pub gain_range: f64,
+    pub scenario: Scenario,
+    /// Engine cycles per episode (None: the scenario's default), at most [`MAX_CYCLES`].
+    pub cycles: Option<u64>,
+    /// Agent steps after which an episode is truncated (None: no limit), at most [`MAX_EPISODE_STEPS`].
+    pub max_episode_steps: Option<u64>,
+    /// Relative ranges [low, high] of true-plant factors per parameter name.
+    pub randomize: BTreeMap<String, [f64; 2]>,
+    /// Share of episodes, in [0, 1], whose true plant is the nominal one
+    /// (no factor of `randomize` drawn), so that a randomized training
+    /// distribution keeps the nominal plant itself.
+    pub nominal_share: f64,
+    pub sensors: SensorConfig,
+    /// The estimator and the seat logic of the analytic controller (default:
+    /// the readings as they are, no seat logic; `-v2`: [`ControllerOptions::v2`]);
+    /// left out when it is the default, so that earlier configurations (the
+    /// task recorded in a policy file) serialize as they did.
+    #[serde(skip_serializing_if = "ControllerOptions::is_default")]
+    pub controller_options: ControllerOptions,
+    pub reward: RewardWeights,
+    /// Overrides of the nominal parameters by name.
+    pub params: BTreeMap<String, f64>,
+    /// An episode terminates when |lift - x_1d| exceeds this \[mm\].
+    pub max_lift_error_mm: f64,
+    pub method: Method,
+    /// Integration substeps per control tick, at most [`MAX_SUBSTEPS`].
+    pub substeps: usize,
+}
+
+/// The most control ticks per agent step.
+pub const MAX_DECIMATION: u64 = 10_000;
+/// The most engine cycles of an episode (and of one `simulate` run).
+pub const MAX_CYCLES: u64 = 10_000;
+/// The most agent steps of the step limit.
+pub const MAX_EPISODE_STEPS: u64 = 1_000_000_000;
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            action_mode: ActionMode::Residual,
+            baseline: ControllerKind::Bif,
+            gains: ControllerGains::matched(),
+            decimation: 10,
+            residual_scale: 1.0,
+            gain_range: 2.0,
+            scenario: Scenario::Steady { rpm: 1200.0, lift_mm: 12.0 },
+            cycles: None,
+            max_episode_steps: None,
+            randomize: BTreeMap::new(),
+            nominal_share: 0.0,
+            sensors: SensorConfig::default(),
+            controller_options: ControllerOptions::default(),
+            reward: RewardWeights::default(),
+            params: BTreeMap::new(),
+            max_lift_error_mm: 10.0,
+            method: Method::Rk4,
+            substeps: DEFAULT_SUBSTEPS,
+        }
+    }
+}
+
+impl TaskConfig {
+    /// Parses a JSON configuration.
+    pub fn from_json(text: &str) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| Error::Config(e.to_string()))
+    }
+
+    /// The nominal parameters: defaults with the overrides applied, validated.
+    pub fn nominal_params(&self) -> Result<Params> {
+        let mut params = Params::default();
+        for (name, &value) in &self.params {
+            params.set(name, value)?;
+        }
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// Checks everything that can be checked before an episode.
+    pub(super) fn validate(&self) -> Result<Params> {
+        let invalid =
+            |name: &'static str, value: f64, allowed: &'static str| Err(Error::InvalidInput { name, value, allowed });
+        if !(1..=MAX_DECIMATION).contains(&self.decimation) {
+            return invalid("decimation", self.decimation as f64, "an integer in [1, 10000]");
+        }
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return invalid("substeps", self.substeps as f64, "an integer in [1, 1024]");
+        }
+        if !(0.0..=1e3).contains(&self.residual_scale) {
+            return invalid("residual_scale", self.residual_scale, "in [0, 1000] valve units");
+        }
+        if !(1.0..=1e3).contains(&self.gain_range) {
+            return invalid("gain_range", self.gain_range, "in [1, 1000]");
+        }
+        if !(0.0..=1.0).contains(&self.nominal_share) {
+            return invalid("nominal_share", self.nominal_share, "in [0, 1]");
+        }
+        if !(self.max_lift_error_mm.is_finite() && self.max_lift_error_mm > 0.0) {
+            return invalid("max_lift_error_mm", self.max_lift_error_mm, "finite and > 0 mm");
+        }
+        if let Some(cycles) = self.cycles.filter(|c| !(1..=MAX_CYCLES).contains(c)) {
+            return invalid("cycles", cycles as f64, "an integer in [1, 10000]");
+        }
+        if let Some(steps) = self.max_episode_steps.filter(|s| !(1..=MAX_EPISODE_STEPS).contains(s)) {
+            return invalid("max_episode_steps", steps as f64, "an integer in [1, 1000000000]");
+        }
+        let w = self.reward;
+        for (name, value) in
+            [("reward.tracking", w.tracking), ("reward.effort", w.effort), ("reward.seating", w.seating)]
+        {
+            if !(0.0..=1e6).contains(&value) {
+                return invalid(name, value, "in [0, 1e6]");
+            }
+        }
+        if self.action_mode.has_gains()
+            && !matches!(self.baseline, ControllerKind::Bif | ControllerKind::NoBif | ControllerKind::BifIlc)
+        {
+            return Err(Error::Config(format!(
+                "action_mode {:?} schedules backstepping gains and needs baseline \"bif\", \"nobif\" or \"bif+ilc\", not \"{}\"",
+                self.action_mode,
+                self.baseline.name()
+            )));
+        }
+        self.sensors.validate()?;
+        self.gains.validate()?;
+        self.controller_options.estimator.validate()?;
+        let nominal = self.nominal_params()?;
+        for (name, &[lo, hi]) in &self.randomize {
+            if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi) {
+                return Err(Error::Config(format!(
+                    "randomize[{name:?}] = [{lo}, {hi}]: must be factors 0 < low <= high"
+                )));
+            }
+            for factor in [lo, hi] {
+                randomized(&nominal, name, factor)?;
+            }
+        }
+        self.scenario.validate()?;
+        Ok(nominal)
+    }
+}

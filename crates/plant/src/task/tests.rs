@@ -1,0 +1,228 @@
+//! The task's unit tests.
+
+use super::*;
+use crate::closed_loop::sim::MAX_SUBSTEPS;
+use crate::control::{ControllerGains, ControllerKind};
+use crate::reference::{CycleSpec, LiftSchedule};
+
+fn task(config: TaskConfig) -> Task {
+    Task::new(config).unwrap()
+}
+
+#[test]
+fn same_seed_same_episode_and_continued_seeds_differ() {
+    let config = TaskConfig { scenario: Scenario::random(), ..TaskConfig::default() };
+    let mut a = task(config.clone());
+    let mut b = task(config);
+    a.reset(Some(7)).unwrap();
+    b.reset(Some(7)).unwrap();
+    for i in 0..50 {
+        let action = [((i as f64) * 0.37).sin()];
+        assert_eq!(a.step(&action).unwrap(), b.step(&action).unwrap());
+        assert_eq!(a.observation(), b.observation());
+    }
+    a.reset(None).unwrap();
+    let first = a.sim().schedule().cycles()[0];
+    a.reset(Some(7)).unwrap();
+    a.reset(None).unwrap();
+    assert_eq!(a.sim().schedule().cycles()[0], first, "the seed stream restarts with the seed");
+    b.reset(Some(8)).unwrap();
+    assert_ne!(b.sim().schedule().cycles()[0], first);
+}
+
+#[test]
+fn zero_residual_reproduces_the_baseline_and_episodes_truncate_after_the_cycles() {
+    let mut t = task(TaskConfig { cycles: Some(1), ..TaskConfig::default() });
+    let mut steps = 0;
+    let outcome = loop {
+        let o = t.step(&[0.0]).unwrap();
+        steps += 1;
+        if o.truncated || o.terminated.is_some() {
+            break o;
+        }
+    };
+    // 1200 r/min: 0.1 s per cycle = 5000 ticks = 500 steps of 10 ticks.
+    assert_eq!(steps, 500);
+    assert!(outcome.terminated.is_none());
+    let cycle = outcome.completed_cycle.expect("the cycle completes on the last step");
+    let mut reference = ClosedLoop::new(
+        Params::default(),
+        AnyController::new(ControllerKind::Bif, Params::default(), &ControllerGains::matched()).unwrap(),
+        LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap(),
+        SimConfig { seed: t.sim().config().seed, ..SimConfig::default() },
+    )
+    .unwrap();
+    assert_eq!(reference.run_cycles(1, None).unwrap()[0], cycle);
+}
+
+#[test]
+fn the_integral_flow_error_measures_the_valve_against_the_command_sent_residual_included() {
+    // During the open phase of a cycle, a constant residual must not be
+    // integrated by e_f as valve error (which would make x_vc cancel it).
+    let max_abs_ef = |residual: f64| {
+        let mut t = task(TaskConfig { cycles: Some(1), ..TaskConfig::default() });
+        (0..300)
+            .map(|_| {
+                t.step(&[residual]).unwrap();
+                t.sim().controller().as_backstepping().unwrap().integral_flow_error().abs()
+            })
+            .fold(0.0, f64::max)
+    };
+    let (without, with) = (max_abs_ef(0.0), max_abs_ef(0.5));
+    // Integrated as valve error, the residual would add its own flow over
+    // the 3000 ticks: 0.5 opening units at the mean valve flow gain.
+    let p = Params::default();
+    let flow_per_unit = crate::physics::plant::Model::new(p).unwrap().valve_flow_per_opening(0.5 * (p.p_h - p.p_l));
+    let as_error = 0.5 * flow_per_unit * 3000.0 * p.control_period() / 1e-6;
+    assert!(
+        with - without < 0.5 * as_error,
+        "e_f {with} cm^3 with a residual, {without} without, {as_error} if integrated"
+    );
+}
+
+#[test]
+fn a_chattering_limit_cycle_ends_the_episode_cleanly_with_its_reason() {
+    // The printed gains on the real valve: a limit cycle between full
+    // opening and full drain that overshoots the lift-error bound.
+    let config = TaskConfig { gains: ControllerGains::printed(), max_lift_error_mm: 3.0, ..TaskConfig::default() };
+    let mut t = task(config);
+    let outcome = (0..1000).map(|_| t.step(&[0.0]).unwrap()).find(|o| o.terminated.is_some() || o.truncated);
+    assert_eq!(outcome.and_then(|o| o.terminated), Some(Termination::LiftError));
+    assert!(t.observation().iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND));
+}
+
+#[test]
+fn pure_rl_with_no_action_terminates_on_the_lift_error_bound() {
+    let mut t = task(TaskConfig { baseline: ControllerKind::None, max_lift_error_mm: 2.0, ..TaskConfig::default() });
+    let outcome = (0..1000).map(|_| t.step(&[0.0]).unwrap()).find(|o| o.terminated.is_some()).unwrap();
+    assert_eq!(outcome.terminated, Some(Termination::LiftError));
+    assert!((outcome.reference - outcome.lift) > 2e-3);
+    assert!(t.observation().iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND));
+}
+
+#[test]
+fn gain_actions_scale_the_baseline_gains() {
+    let mut t = task(TaskConfig { action_mode: ActionMode::Gains, ..TaskConfig::default() });
+    t.step(&[1.0, -1.0, 0.0, 0.5]).unwrap();
+    let gains = *t.sim().controller().as_backstepping().unwrap().gains();
+    let table = ControllerGains::matched().bif;
+    assert_eq!(gains.k1, table.k1 * 2.0);
+    assert_eq!((gains.k2s1, gains.k2s2), (table.k2s1 * 0.5, table.k2s2 * 0.5));
+    assert_eq!(gains.kvs1, table.kvs1);
+    assert_eq!(gains.kvc, table.kvc * 2f64.sqrt());
+    assert_eq!(&t.observation()[16..], &[1.0, -1.0, 0.0, 0.5]);
+    let wrong = TaskConfig { action_mode: ActionMode::Gains, baseline: ControllerKind::Pid, ..TaskConfig::default() };
+    assert!(matches!(Task::new(wrong), Err(Error::Config(_))));
+}
+
+#[test]
+fn bad_actions_and_configs_are_rejected_by_name() {
+    let mut t = task(TaskConfig::default());
+    let before = t.observation().to_vec();
+    assert!(matches!(t.step(&[f64::NAN]), Err(Error::InvalidInput { name: "action", .. })));
+    assert!(matches!(t.step(&[0.0, 0.0]), Err(Error::InvalidInput { name: "action", .. })));
+    assert_eq!(t.observation(), &before[..]);
+    let mut config = TaskConfig::default();
+    config.randomize.insert("nonsense".into(), [0.9, 1.1]);
+    assert!(matches!(Task::new(config), Err(Error::UnknownParameter(_))));
+    let mut config = TaskConfig::default();
+    config.randomize.insert("m".into(), [-1.0, 1.1]);
+    assert!(matches!(Task::new(config), Err(Error::Config(_))));
+    let mut config = TaskConfig::default();
+    config.params.insert("m".into(), -1.0);
+    assert!(matches!(Task::new(config), Err(Error::InvalidParameter { field: "m", .. })));
+    assert!(matches!(TaskConfig::from_json(r#"{"decimaton": 3}"#), Err(Error::Config(m)) if m.contains("decimaton")));
+}
+
+#[test]
+fn everything_that_sizes_a_loop_or_a_buffer_is_bounded_by_name() {
+    let rejected = |config: TaskConfig, name: &str, limit: String| match Task::new(config) {
+        Err(Error::InvalidInput { name: got, allowed, .. }) => {
+            assert_eq!(got, name);
+            assert!(allowed.contains(&limit), "{name}: {allowed:?} should name {limit}");
+        }
+        other => panic!("{name}: expected InvalidInput, got {other:?}"),
+    };
+    let base = TaskConfig::default;
+    for decimation in [0, MAX_DECIMATION + 1, u64::MAX] {
+        rejected(TaskConfig { decimation, ..base() }, "decimation", MAX_DECIMATION.to_string());
+    }
+    for substeps in [0, MAX_SUBSTEPS + 1, usize::MAX] {
+        rejected(TaskConfig { substeps, ..base() }, "substeps", MAX_SUBSTEPS.to_string());
+    }
+    for cycles in [0, MAX_CYCLES + 1, u64::MAX] {
+        rejected(TaskConfig { cycles: Some(cycles), ..base() }, "cycles", MAX_CYCLES.to_string());
+    }
+    for steps in [0, MAX_EPISODE_STEPS + 1] {
+        let config = TaskConfig { max_episode_steps: Some(steps), ..base() };
+        rejected(config, "max_episode_steps", MAX_EPISODE_STEPS.to_string());
+    }
+    let cycles = vec![CycleSpec::paper(1200.0, 0.01); MAX_SCHEDULE_CYCLES + 1];
+    let config = TaskConfig { scenario: Scenario::Schedule { cycles }, ..base() };
+    rejected(config, "scenario.cycles", MAX_SCHEDULE_CYCLES.to_string());
+    for rpm in [RPM_RANGE[0] * 0.99, RPM_RANGE[1] * 1.01, 1e-300, f64::NAN] {
+        let limit = format!("[{}, {}]", RPM_RANGE[0], RPM_RANGE[1]);
+        rejected(TaskConfig { scenario: Scenario::Steady { rpm, lift_mm: 8.0 }, ..base() }, "scenario.rpm", limit);
+        let random = Scenario::Random { rpm: [120.0, rpm], lift_mm: [5.0, 12.0], duration_deg: [220.0, 300.0] };
+        let limit = format!("[{}, {}]", RPM_RANGE[0], RPM_RANGE[1]);
+        rejected(TaskConfig { scenario: random, ..base() }, "scenario.rpm", limit);
+    }
+    // The largest of each is accepted and steps.
+    let cycles = vec![CycleSpec::paper(RPM_RANGE[1], 0.01); MAX_SCHEDULE_CYCLES];
+    let config = TaskConfig {
+        decimation: MAX_DECIMATION,
+        cycles: Some(MAX_CYCLES),
+        max_episode_steps: Some(MAX_EPISODE_STEPS),
+        scenario: Scenario::Schedule { cycles },
+        ..base()
+    };
+    let mut t = task(config);
+    assert!(t.observation().iter().all(|v| v.is_finite()));
+    t.step(&[0.0]).unwrap();
+    let slowest = Scenario::Steady { rpm: RPM_RANGE[0], lift_mm: 8.0 };
+    task(TaskConfig { substeps: MAX_SUBSTEPS, scenario: slowest, ..base() }).step(&[0.0]).unwrap();
+}
+
+#[test]
+fn randomization_draws_a_true_plant_per_episode_and_keeps_the_nominal_controller() {
+    let mut config = TaskConfig::default();
+    config.randomize.insert("m".into(), [0.8, 1.2]);
+    let mut t = task(config);
+    let mut masses = Vec::new();
+    for seed in 0..5 {
+        t.reset(Some(seed)).unwrap();
+        masses.push(t.sim().params().m);
+        assert_eq!(t.sim().controller().as_backstepping().unwrap().nominal().m, Params::default().m);
+    }
+    let m0 = Params::default().m;
+    assert!(masses.iter().all(|&m| (0.8 * m0..=1.2 * m0).contains(&m)));
+    assert!(masses.windows(2).all(|w| w[0] != w[1]));
+}
+
+#[test]
+fn a_nominal_share_of_episodes_keeps_the_nominal_plant_reproducibly() {
+    let masses = |nominal_share: f64| {
+        let mut config = TaskConfig { nominal_share, ..TaskConfig::default() };
+        config.randomize.insert("m".into(), [0.8, 1.2]);
+        let mut t = task(config);
+        t.reset(Some(3)).unwrap();
+        (0..200)
+            .map(|_| {
+                t.reset(None).unwrap();
+                t.sim().params().m
+            })
+            .collect::<Vec<_>>()
+    };
+    let m0 = Params::default().m;
+    let nominal = |ms: &[f64]| ms.iter().filter(|&&m| m == m0).count();
+    let half = masses(0.5);
+    assert_eq!(half, masses(0.5), "the same seed draws the same episodes");
+    assert!((70..=130).contains(&nominal(&half)), "{} of 200 episodes nominal", nominal(&half));
+    assert!(half.iter().all(|&m| (0.8 * m0..=1.2 * m0).contains(&m)));
+    assert_eq!(nominal(&masses(0.0)), 0);
+    assert_eq!(nominal(&masses(1.0)), 200);
+    for share in [-0.1, 1.5, f64::NAN] {
+        let config = TaskConfig { nominal_share: share, ..TaskConfig::default() };
+        assert!(matches!(Task::new(config), Err(Error::InvalidInput { name: "nominal_share", .. })));
+    }
+}
