@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup run demo report sweep test test-rust test-python fuzz bench bench-python lint tables
+.PHONY: setup develop run demo report sweep test test-quick test-rust test-python fuzz bench bench-python lint tables
 
 # The main job: the paper cases, a short training of a residual agent, and the
 # report of learned (that agent and the shipped ones) versus backstepping.
@@ -12,7 +12,7 @@ PY := $(VENV)/bin/python
 DEMO ?= runs/demo
 demo:
 	@echo "== demo 1/4: set-up (about 6 min from a fresh clone, under a minute once done)"
-	@$(MAKE) --no-print-directory setup
+	@$(MAKE) --no-print-directory develop
 	@echo "== demo 2/4: paper cases 1-4 with BIF, noBIF, PID and BIF+ILC on noisy sensors (about 2 min: Rust release build, then the table)"
 	@$(MAKE) --no-print-directory run
 	@echo "== demo 3/4: training a residual SAC agent for 100 000 steps (about 2.5 min, progress bar below)"
@@ -26,7 +26,7 @@ demo:
 # Regenerates agents/results/report.{json,md} and its figures from the shipped agents: the -v1
 # configurations with all their seeds (agents/results/v1, trained by `make sweep`), then the
 # single-seed -v0 agents in a section of their own. About 15 min on 2 cores.
-report: setup
+report: develop
 	$(PY) -m agents.evaluate --agent residual=agents/results/v1/residual --agent gains=agents/results/v1/gains \
 		--agent residual-ilc=agents/results/v1/residual-ilc \
 		--agent residual-v0=agents/results/residual --agent gains-v0=agents/results/gains \
@@ -36,7 +36,7 @@ report: setup
 # Trains the shipped -v1 set: 3 configurations x 3 seeds as Ray Tune trials, 2 at a time on
 # 2 cores (about 75 min); SWEEP_ARGS=--resume continues an interrupted sweep.
 SWEEP_ARGS ?=
-sweep: setup
+sweep: develop
 	$(PY) -m agents.sweep --configs residual gains residual-ilc --seeds 0 1 2 --timesteps 150000 \
 		--cpus-per-trial 1 --output agents/results/v1 $(SWEEP_ARGS)
 
@@ -54,7 +54,12 @@ run:
 # whose CUDA libraries (3 GB) make the .venv about 6.5 GB. TORCH_INDEX= skips
 # the CPU attempt.
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
-setup:
+# `setup` runs once (again when pyproject.toml changes; `rm $(SETUP_STAMP)` forces it);
+# after it `develop` keeps the installed package current with the sources.
+SETUP_STAMP := $(VENV)/.setup-done
+BUILD_STAMP := $(VENV)/.build-current
+setup: $(SETUP_STAMP)
+$(SETUP_STAMP): pyproject.toml
 	@echo "== setup 1/3: virtual environment $(VENV) and a current pip (under a minute)"
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
@@ -63,7 +68,18 @@ setup:
 		|| echo "== setup 2/3: $(TORCH_INDEX) cannot be reached: step 3 installs PyPI's default torch with its CUDA libraries (about 3 GB more)"
 	@echo "== setup 3/3: fvvha-gym with its train, test and sweep (Ray Tune, about 1 min more) extras (about 5 min the first time: downloads, then the Rust core's release build; 1-2 min after)"
 	$(PY) -m pip install ".[train,test,sweep]"
+	@touch $(BUILD_STAMP) $@
 	@echo "== setup done: $$(du -sh $(VENV) | cut -f1) in $(VENV)"
+
+# The edit loop: after a change to the Rust crates or the package, an
+# incremental build (`maturin develop`, profile python-dev: optimized, no LTO)
+# installed in editable mode, in a minute or less; nothing when nothing changed.
+PACKAGE_SOURCES := $(shell git ls-files crates envs Cargo.toml Cargo.lock pyproject.toml 2>/dev/null)
+develop: setup
+	@$(MAKE) --no-print-directory $(BUILD_STAMP)
+$(BUILD_STAMP): $(PACKAGE_SOURCES)
+	VIRTUAL_ENV=$(abspath $(VENV)) maturin develop --profile python-dev
+	@touch $@
 
 # Everything CI checks: the Rust tests (unit, physics, accuracy, paper cases, properties) and the Python tests.
 test: test-rust test-python
@@ -71,15 +87,21 @@ test: test-rust test-python
 test-rust:
 	$(CARGO) test --workspace --locked
 
-test-python: setup
+test-python: develop
 	$(PY) -m pytest -q
+
+# For the edit loop, a few minutes: the Rust unit tests and the Python tests
+# not marked slow (CI runs everything: `make test`).
+test-quick: develop
+	$(CARGO) test --workspace --locked --lib
+	$(PY) -m pytest -q -m "not slow"
 
 # A long run of the fuzz suites that `make test` runs briefly: the Rust
 # property suite (proptest over arbitrary bytes; cargo-fuzz would need a nightly
 # toolchain) and the Python property tests (hypothesis). It prints what the cases reached.
 FUZZ_CASES ?= 100000
 FUZZ_EXAMPLES ?= 2000
-fuzz: setup
+fuzz: develop
 	FVVHA_FUZZ_CASES=$(FUZZ_CASES) $(CARGO) test --release --locked -p fvvha-plant --test fuzz -- --nocapture
 	FVVHA_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q tests/test_fuzz.py
 
@@ -88,7 +110,10 @@ bench:
 	$(CARGO) bench -p fvvha-plant --bench tick
 
 # Steps per second of the Python environments (docs/performance.md).
+# Measured on the release build (LTO), as `pip install` gives it to users.
 bench-python: setup
+	$(PY) -m pip install -q --no-deps --force-reinstall .
+	@touch $(BUILD_STAMP)
 	$(PY) tests/benchmarks/throughput.py
 
 lint:

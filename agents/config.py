@@ -1,5 +1,6 @@
 """Hyperparameter files, the run record written beside each model, and the
-environments and agents built from them.
+environments built from them. Trained agents load through
+:func:`fvvha_gym.agents.load`, the package's one loader.
 
 A hyperparameter file (``agents/hyperparams/<algo>.yml``) maps environment ids
 (or ``default``) to one entry; an entry's keys are the project's own
@@ -29,6 +30,7 @@ from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckA
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import fvvha_gym
+from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, companion, run_folder_of
 from fvvha_gym.sb3 import make_vec_env
 
 from .errors import AgentError
@@ -37,10 +39,6 @@ ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"sac": SAC, "td3": TD3, "ppo": PPO
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 #: The named agent configurations (``--config``); entries starting with "_" are YAML anchors only.
 CONFIGS_FILE = Path(__file__).parent / "configs.yml"
-RUN_FILE = "run.json"
-MODEL_FILE = "model.zip"
-NORMALIZATION_FILE = "vecnormalize.pkl"
-REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 
 #: Keys of a hyperparameter entry that are not constructor arguments.
 OWN_KEYS = {
@@ -279,25 +277,6 @@ def parse_pairs(option: str, pairs: list[str]) -> dict[str, Any]:
     return kwargs
 
 
-def companion(model_path: Path, kind: str) -> Path:
-    """The normalization statistics or replay buffer saved with a model: beside
-    ``model.zip`` as ``vecnormalize.pkl``, or with a checkpoint
-    ``<prefix>_<steps>_steps.zip`` as ``<prefix>_<kind>_<steps>_steps.pkl``."""
-    name = model_path.stem
-    prefix, sep, steps = name.rpartition("_steps")[0].rpartition("_")
-    if sep and steps.isdigit() and name.endswith("_steps"):
-        return model_path.with_name(f"{prefix}_{kind}_{steps}_steps.pkl")
-    return model_path.with_name(NORMALIZATION_FILE if kind == "vecnormalize" else REPLAY_BUFFER_FILE)
-
-
-def run_folder_of(model_path: Path) -> Path:
-    """The training output folder of a model file (its folder or one above)."""
-    for folder in (model_path.parent, model_path.parent.parent):
-        if (folder / RUN_FILE).is_file():
-            return folder
-    raise AgentError(f"{model_path}: no {RUN_FILE} in its folder or the one above")
-
-
 def model_path_of(path: Path) -> Path:
     """A model file, or a run folder -> its ``model.zip``."""
     path = Path(path)
@@ -314,39 +293,3 @@ def load_model(algo: str, model_file: Path, **kwargs: Any) -> BaseAlgorithm:
         return algorithm(algo).load(model_file, device="cpu", **kwargs)
     except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
         raise AgentError(f"{model_file}: cannot load a {algo} model: {error}") from None
-
-
-@dataclass
-class LoadedAgent:
-    """A saved agent with its run record and observation normalization."""
-
-    model: BaseAlgorithm
-    record: RunRecord
-    normalization: VecNormalize | None
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """Deterministic actions for a batch of raw observations."""
-        if self.normalization is not None:
-            obs = np.asarray(self.normalization.normalize_obs(obs))
-        actions, _ = self.model.predict(obs, deterministic=True)
-        return np.asarray(actions, dtype=np.float64)
-
-
-def load_agent(path: Path) -> LoadedAgent:
-    """A model file or run folder, with what was saved beside it, for acting."""
-    model_file = model_path_of(path)
-    record = RunRecord.load(run_folder_of(model_file))
-    model = load_model(record.algo, model_file)
-    stats = companion(model_file, "vecnormalize")
-    normalization = None
-    if normalization_kwargs(record.hyperparams) is not None:
-        if not stats.is_file():
-            raise AgentError(f"{stats}: normalization statistics of {model_file} are missing")
-        normalization = VecNormalize.load(str(stats), _spaces_env(record))
-        normalization.training = False
-    return LoadedAgent(model, record, normalization)
-
-
-def _spaces_env(record: RunRecord) -> VecEnv:
-    """A one-copy environment of the run's spaces (normalization statistics need one)."""
-    return make_env(record.env_id, record.env_kwargs, 1, record.seed, num_threads=1)

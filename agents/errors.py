@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Sequence
 
+from fvvha_gym.agents import RunFolderError
+
 
 class AgentError(Exception):
     """A problem with a command's input (argument, file, configuration)."""
@@ -12,7 +14,7 @@ class AgentError(Exception):
 
 #: Errors that are the input's fault: reported on one line, exit status 2.
 #: Anything else is a bug and keeps its traceback.
-INPUT_ERRORS = (AgentError, FileNotFoundError)
+INPUT_ERRORS = (AgentError, RunFolderError, FileNotFoundError)
 
 
 def run_command(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None = None) -> int:

@@ -30,9 +30,10 @@ from typing import Any
 import torch
 
 from fvvha_gym import NativePolicy
+from fvvha_gym.agents import RUN_FILE, load, run_folder_of
 
 from .aggregate import aggregate_row, paired_comparisons, summary_lines, target_lines, targets
-from .config import RUN_FILE, RunRecord, check_env_id, load_agent, model_path_of, run_folder_of
+from .config import RunRecord, check_env_id, model_path_of
 from .errors import AgentError, run_command
 from .evaluation import ANALYTIC, EVALUATION_SETS, Controller, Evaluation, evaluate, plant_kwargs
 from .report import SEED_ROW_KEYS, markdown, plot_rms, plot_seed_strip, plot_traces, write_json
@@ -95,8 +96,8 @@ class PlantGroup:
 def learned_controller(name: str, run: Path, native: bool) -> tuple[RunRecord, Controller]:
     """A run's record and its controller: the torch model, or with `native` its exported policy."""
     if not native:
-        agent = load_agent(run)
-        return agent.record, Controller.learned(name, agent)
+        agent = load(model_path_of(run))
+        return RunRecord(**agent.record), Controller.learned(name, agent)
     folder = run_folder_of(model_path_of(run))
     policy_file = folder / POLICY_FILE
     if not policy_file.is_file():

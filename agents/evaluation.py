@@ -31,10 +31,9 @@ import numpy as np
 
 import fvvha_gym
 from fvvha_gym import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, NativePolicy
+from fvvha_gym.agents import Agent
 from fvvha_gym.policy import EPISODE_KEYS, training_kwargs
 from fvvha_gym.vector import ValveLiftVectorEnv
-
-from .config import LoadedAgent
 
 EVALUATION_SETS = ("paper", "random", "randomized-plants")
 ANALYTIC = ("bif", "nobif", "pid", "bif+ilc")
@@ -116,9 +115,9 @@ class Controller:
         return cls(baseline, kwargs, lambda obs: np.zeros((len(obs), 1)))
 
     @classmethod
-    def learned(cls, name: str, agent: LoadedAgent) -> Controller:
-        kwargs = training_kwargs(agent.record.env_id, agent.record.env_kwargs)
-        return cls(name, {k: v for k, v in kwargs.items() if k not in EPISODE_KEYS}, agent.act, agent.record.seed)
+    def learned(cls, name: str, agent: Agent) -> Controller:
+        kwargs = training_kwargs(agent.env_id, agent.env_kwargs)
+        return cls(name, {k: v for k, v in kwargs.items() if k not in EPISODE_KEYS}, agent.predict, agent.record["seed"])
 
     @classmethod
     def exported(cls, name: str, policy: NativePolicy, seed: int | None = None) -> Controller:

@@ -33,9 +33,10 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 
 import fvvha_gym
 from fvvha_gym import _config
+from fvvha_gym.agents import Agent, load
 from fvvha_gym.policy import training_kwargs
 
-from .config import LoadedAgent, load_agent
+from .config import model_path_of
 from .errors import AgentError, run_command
 
 #: Keep equal to ``fvvha_plant::policy::{FORMAT_VERSION, METADATA_KEY}``.
@@ -113,9 +114,9 @@ def _check_vector_features(extractor: torch.nn.Module, algo: str) -> None:
         raise AgentError(f"{algo}: unsupported features extractor {type(extractor).__name__} (image or custom inputs); only vector observations (FlattenExtractor) export")
 
 
-def network_of(agent: LoadedAgent) -> ExportedPolicy:
+def network_of(agent: Agent) -> ExportedPolicy:
     """The exported function of `agent`, or an AgentError naming what is unsupported."""
-    algo, model = agent.record.algo, agent.model
+    algo, model = agent.algo, agent.model
     if algo not in EXPORTED:
         raise AgentError(f"unsupported algorithm {algo!r}; exported are {', '.join(EXPORTED)}")
     obs_space, action_space = model.observation_space, model.action_space
@@ -183,18 +184,17 @@ def tensors_of(network: ExportedPolicy) -> dict[str, np.ndarray]:
     return tensors
 
 
-def metadata_of(agent: LoadedAgent, network: ExportedPolicy, name: str) -> dict[str, Any]:
-    record = agent.record
-    kwargs = training_kwargs(record.env_id, record.env_kwargs)
+def metadata_of(agent: Agent, network: ExportedPolicy, name: str) -> dict[str, Any]:
+    kwargs = training_kwargs(agent.env_id, agent.env_kwargs)
     env = fvvha_gym.ValveLiftEnv(**kwargs)
     names = list(env.observation_names)
     env.close()
     return {
         "format_version": FORMAT_VERSION,
         "name": name,
-        "algorithm": record.algo,
-        "env_id": record.env_id,
-        "env_kwargs": record.env_kwargs,
+        "algorithm": agent.algo,
+        "env_id": agent.env_id,
+        "env_kwargs": dict(agent.env_kwargs),
         "task_config": _config.build_config(**kwargs),
         "observation_names": names,
         "layers": [{"activation": layer.activation} for layer in network.layers],
@@ -205,7 +205,7 @@ def metadata_of(agent: LoadedAgent, network: ExportedPolicy, name: str) -> dict[
     }
 
 
-def write_policy(agent: LoadedAgent, path: Path, name: str) -> ExportedPolicy:
+def write_policy(agent: Agent, path: Path, name: str) -> ExportedPolicy:
     """Writes the policy file of `agent` to `path` and returns what it holds."""
     from safetensors.numpy import save
 
@@ -296,13 +296,13 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    agent = load_agent(args.run)
+    agent = load(model_path_of(args.run))
     name = args.name or (args.run.name if args.run.is_dir() else args.run.parent.name)
     network = write_policy(agent, args.out, name)
     if args.onnx is not None:
         write_onnx(network, args.onnx)
     sizes = " -> ".join(str(n) for n in [network.layers[0].weight.shape[1], *(layer.weight.shape[0] for layer in network.layers)])
-    print(f"exported {agent.record.algo} policy {name!r} ({sizes}) to {args.out}" + (f" and {args.onnx}" if args.onnx else ""))
+    print(f"exported {agent.algo} policy {name!r} ({sizes}) to {args.out}" + (f" and {args.onnx}" if args.onnx else ""))
     return 0
 
 

@@ -34,7 +34,9 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from .config import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, RunRecord, _read_yaml, companion, load_configs
+from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, companion
+
+from .config import RunRecord, _read_yaml, load_configs
 from .errors import AgentError, run_command
 from .train import train
 

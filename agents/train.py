@@ -38,16 +38,13 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, companion
+
 from .config import (
-    MODEL_FILE,
-    RUN_FILE,
-    NORMALIZATION_FILE,
-    REPLAY_BUFFER_FILE,
     RunRecord,
     agent_config,
     algorithm,
     check_env_id,
-    companion,
     constructor_kwargs,
     load_hyperparams,
     load_model,

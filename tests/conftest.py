@@ -42,3 +42,13 @@ def close_figures() -> Any:
     pyplot = sys.modules.get("matplotlib.pyplot")
     if pyplot is not None:
         pyplot.close("all")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def sb3_logs_in_the_session_directory(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """stable-baselines3 writes each model's logs to ``$SB3_LOGDIR`` or, unset,
+    to a new ``SB3-<date>`` folder of the system temp directory; the tests'
+    go to their own temporary directory (and the subprocesses they start inherit it)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
+        yield

@@ -11,19 +11,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.config import load_agent
+from fvvha_gym import NativePolicy
 from fvvha_gym.agents import RunFolderError, load
 
 RESULTS = Path(__file__).resolve().parent.parent / "agents" / "results"
 
 
 @pytest.mark.parametrize("name", ["residual", "gains"])
-def test_a_shipped_agent_acts_as_the_evaluation_loads_it(name: str) -> None:
+def test_a_shipped_agent_acts_as_its_exported_policy(name: str) -> None:
+    """The loader's torch model with its statistics against the independent
+    Rust evaluation of the exported network: a wrong or missing
+    normalization, or the wrong model file, would differ by far more."""
     agent = load(RESULTS / name)
-    reference = load_agent(RESULTS / name)
+    exported = NativePolicy(RESULTS / name / "policy.safetensors")
     obs = np.random.default_rng(3).uniform(-2, 2, size=(5, agent.model.observation_space.shape[0])).astype(np.float32)
-    np.testing.assert_allclose(agent.predict(obs), reference.act(obs), rtol=0, atol=1e-6)
-    assert agent.env_id == reference.record.env_id and dict(agent.env_kwargs) == reference.record.env_kwargs
+    actions = agent.predict(obs)
+    assert actions.dtype == np.float32
+    np.testing.assert_allclose(actions, exported.predict(obs), rtol=0, atol=1e-5)
+    assert (agent.env_id, dict(agent.env_kwargs)) == (exported.env_id, exported.env_kwargs) == (agent.record["env_id"], agent.record["env_kwargs"])
 
 
 def test_make_env_rebuilds_the_recorded_environment_and_predict_takes_its_observations() -> None:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from agents import aggregate, evaluation, report
-from agents.config import companion, load_agent
+from fvvha_gym.agents import companion, load
 from agents.evaluation import Controller, EpisodeResult, Group, run_group, score
 from agents.train import train
 
@@ -82,8 +82,8 @@ def test_a_saved_agent_reloads_and_gives_the_same_actions(tmp_path: Path) -> Non
     normalization = outcome.model.get_vec_normalize_env()
     assert normalization is not None
     expected, _ = outcome.model.predict(normalization.normalize_obs(obs), deterministic=True)
-    loaded = load_agent(tmp_path / "run")
-    np.testing.assert_array_equal(loaded.act(obs), expected.astype(np.float64))
+    loaded = load(tmp_path / "run")
+    np.testing.assert_array_equal(loaded.predict(obs), expected)
     assert not np.all(expected == 0)
 
 
@@ -125,7 +125,7 @@ def test_ctrl_c_or_sigterm_saves_the_current_model(tmp_path: Path, sig: signal.S
     record = json.loads((run / "run.json").read_text())
     assert record["status"] == "interrupted" and 100 <= record["num_timesteps"] < 1_000_000
     assert (run / "model.zip").is_file() and (run / "replay_buffer.pkl").is_file()
-    assert load_agent(run).model.num_timesteps == record["num_timesteps"]
+    assert load(run).model.num_timesteps == record["num_timesteps"]
 
 
 @pytest.mark.parametrize(
@@ -265,9 +265,9 @@ def test_the_shipped_report_has_its_keys_and_every_set() -> None:
 
 @pytest.mark.parametrize("name", ["residual", "gains", "v1/residual/seed0", "v1/gains/seed1", "v1/residual-ilc/seed2"])
 def test_the_shipped_agents_load_and_act(name: str) -> None:
-    agent = load_agent(ROOT / "agents" / "results" / name)
+    agent = load(ROOT / "agents" / "results" / name)
     obs = np.zeros((3, agent.model.observation_space.shape[0]), dtype=np.float32)
-    actions = agent.act(obs)
+    actions = agent.predict(obs)
     assert actions.shape == (3, agent.model.action_space.shape[0]) and np.all(np.abs(actions) <= 1)
 
 

@@ -20,11 +20,12 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import fvvha_gym
 from agents import evaluation
-from agents.config import LoadedAgent, RunRecord, load_agent, make_env
+from agents.config import RunRecord, make_env
 from agents.errors import AgentError
 from agents.evaluation import Controller, Group, run_group
 from agents.export import network_of, write_onnx, write_policy
 from fvvha_gym import NativePolicy
+from fvvha_gym.agents import Agent, load
 from fvvha_gym.policy import training_kwargs
 from fvvha_gym.vector import ValveLiftVectorEnv
 
@@ -38,23 +39,22 @@ TOLERANCE = 1e-5
 COPIES, STEPS = 8, 1250
 
 
-def rollout_observations(agent: LoadedAgent, seed: int) -> np.ndarray:
+def rollout_observations(agent: Agent, seed: int) -> np.ndarray:
     """Observations the agent meets acting in its own training environment."""
-    record = agent.record
-    env = ValveLiftVectorEnv(num_envs=COPIES, **training_kwargs(record.env_id, record.env_kwargs))
+    env = ValveLiftVectorEnv(num_envs=COPIES, **training_kwargs(agent.env_id, agent.env_kwargs))
     obs, _ = env.reset(seed=seed)
     seen = [obs]
     for _ in range(STEPS - 1):
-        obs, *_ = env.step(agent.act(obs))
+        obs, *_ = env.step(agent.predict(obs))
         seen.append(obs)
     env.close()
     return np.concatenate(seen)
 
 
 @pytest.fixture(scope="module")
-def shipped() -> dict[str, tuple[LoadedAgent, np.ndarray]]:
+def shipped() -> dict[str, tuple[Agent, np.ndarray]]:
     torch.set_num_threads(1)
-    agents = {name: load_agent(RESULTS / name) for name in SHIPPED}
+    agents = {name: load(RESULTS / name) for name in SHIPPED}
     return {name: (agent, rollout_observations(agent, seed=7)) for name, agent in agents.items()}
 
 
@@ -72,7 +72,7 @@ def test_native_predict_matches_sb3_on_rollout_observations(shipped: dict, name:
     agent, obs = shipped[name]
     assert obs.shape[0] == COPIES * STEPS and obs.dtype == np.float32
     policy = NativePolicy(RESULTS / name / "policy.safetensors")
-    expected = agent.act(obs)
+    expected = agent.predict(obs)
     got = policy.predict(obs)
     assert got.dtype == np.float32 and got.shape == expected.shape
     difference = np.abs(got.astype(np.float64) - expected).max()
@@ -84,7 +84,7 @@ def test_native_predict_matches_sb3_on_rollout_observations(shipped: dict, name:
     np.testing.assert_array_equal(policy.predict(obs[17]), got[17])
     wide = policy.predict(obs[:64].astype(np.float64))
     assert wide.dtype == np.float64
-    np.testing.assert_allclose(wide, agent.act(obs[:64].astype(np.float64)), atol=TOLERANCE, rtol=0)
+    np.testing.assert_allclose(wide, agent.predict(obs[:64].astype(np.float64)), atol=TOLERANCE, rtol=0)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -93,12 +93,12 @@ def test_onnx_export_matches_sb3(shipped: dict, name: str) -> None:
     agent, obs = shipped[name]
     session = onnxruntime.InferenceSession(str(RESULTS / name / "policy.onnx"), providers=["CPUExecutionProvider"])
     (got,) = session.run(["action"], {"observation": obs})
-    difference = np.abs(got - agent.act(obs)).max()
+    difference = np.abs(got - agent.predict(obs)).max()
     print(f"{name}: max |onnx - sb3| = {difference:.2e}")
     assert difference <= TOLERANCE
 
 
-def fresh_agent(algo: str, **policy_kwargs: object) -> LoadedAgent:
+def fresh_agent(algo: str, **policy_kwargs: object) -> Agent:
     """An untrained `algo` agent on the residual task, with made-up normalization statistics."""
     record = RunRecord(algo=algo, env_id="fvvha_gym/ValveLiftRandom-v1", env_kwargs={"residual_scale": 2.0}, hyperparams={}, seed=0, n_envs=1, timesteps=0)
     venv = make_env(record.env_id, record.env_kwargs, 1, 0, num_threads=1)
@@ -110,7 +110,7 @@ def fresh_agent(algo: str, **policy_kwargs: object) -> LoadedAgent:
     cls = {"sac": SAC, "td3": TD3, "ppo": PPO}[algo]
     extra = {"use_sde": True} if algo in ("sac", "ppo") else {}
     model = cls("MlpPolicy", normalization, device="cpu", seed=1, policy_kwargs=policy_kwargs or None, **extra)
-    return LoadedAgent(model, record, normalization)
+    return Agent(model, normalization, record.algo, record.env_id, record.env_kwargs, dataclasses.asdict(record))
 
 
 @pytest.mark.parametrize(("algo", "activation"), [("td3", torch.nn.ReLU), ("ppo", torch.nn.Tanh), ("sac", torch.nn.ELU), ("ppo", torch.nn.LeakyReLU)])
@@ -119,7 +119,7 @@ def test_each_algorithm_and_activation_exports_the_same_function(tmp_path: Path,
     obs = rollout_observations(agent, seed=1)[:2000]
     path = tmp_path / "policy.safetensors"
     write_policy(agent, path, name=algo)
-    expected = agent.act(obs)
+    expected = agent.predict(obs)
     assert np.abs(NativePolicy(path).predict(obs) - expected).max() <= TOLERANCE
     onnxruntime = pytest.importorskip("onnxruntime")
     write_onnx(network_of(agent), tmp_path / "policy.onnx")
@@ -141,8 +141,7 @@ def test_unsupported_policies_are_refused_naming_what() -> None:
 
     with pytest.raises(AgentError, match="features extractor Projection"):
         network_of(fresh_agent("td3", features_extractor_class=Projection))
-    agent = fresh_agent("sac")
-    agent.record.algo = "a2c"
+    agent = dataclasses.replace(fresh_agent("sac"), algo="a2c")
     with pytest.raises(AgentError, match="unsupported algorithm 'a2c'"):
         network_of(agent)
 
@@ -187,11 +186,11 @@ def test_native_and_torch_evaluations_differ_only_as_the_loop_amplifies_rounding
     every torch action moves single episodes' RMS error by up to 15 %), so
     episodes agree statistically, not one by one: the mean RMS error of the
     set agrees within what one ulp of torch's own actions changes, widened to 5 %."""
-    agent = load_agent(RESULTS / "residual")
+    agent = load(RESULTS / "residual")
     torch_controller = Controller.learned("residual", agent)
-    one_ulp = dataclasses.replace(torch_controller, act=lambda obs: np.nextafter(agent.act(obs).astype(np.float32), np.float32(2)).astype(np.float64))
+    one_ulp = dataclasses.replace(torch_controller, act=lambda obs: np.nextafter(agent.predict(obs).astype(np.float32), np.float32(2)).astype(np.float64))
     native_controller = Controller.exported("residual", NativePolicy(RESULTS / "residual" / "policy.safetensors"))
-    (group,) = evaluation.groups("random", 8, 1, agent.record.env_id)
+    (group,) = evaluation.groups("random", 8, 1, agent.env_id)
     mean = {name: np.mean([r.rms_error_mm for r in run_group(c, group)[0]]) for name, c in [("torch", torch_controller), ("ulp", one_ulp), ("native", native_controller)]}
     print({name: round(float(value), 5) for name, value in mean.items()})
     assert abs(mean["native"] - mean["torch"]) <= max(0.05 * mean["torch"], 2 * abs(mean["ulp"] - mean["torch"]))

@@ -20,25 +20,30 @@ def ideal_valve() -> tuple[dict[str, float], dict[str, Any]]:
     return fvvha_gym.valve_params("ideal"), fvvha_gym.gains("printed")["bif"]
 
 
-#: Engine speed, the Rust environment's valve and gain keyword arguments, and the NumPy side's parameters and BIF gains.
+#: Engine speed, engine cycles compared, the Rust environment's valve and gain keyword
+#: arguments, and the NumPy side's parameters and BIF gains. 1.2 cycles span opening,
+#: dwell, closing, landing and the next cycle's delay shift; 0.55 cycles end after the
+#: landing (the reference closes at 330 deg CA of 720).
 CASES = {
     # The -v1 plant: the default valve (dead time, 200 Hz spool) with its matched gains.
-    "default-valve-matched": (1200.0, {}, default_valve),
-    # The same at 900 r/min, where a speed-scaled k_vc (as matched) is 0.75 of its 1200 r/min value.
-    "default-valve-matched-900rpm": (900.0, {}, default_valve),
+    "default-valve-matched": (1200.0, 1.2, {}, default_valve),
+    # The same at 900 r/min, where a speed-scaled k_vc (as matched) is 0.75 of its 1200 r/min
+    # value. k_vc acts while the valve moves, so opening to landing shows a wrong scaling; the
+    # delay shift of the next cycle is the 1200 r/min cases' to compare.
+    "default-valve-matched-900rpm": (900.0, 0.55, {}, default_valve),
     # The -v0 plant: the ideal valve with the paper's printed Table 3 gains.
-    "ideal-valve-printed": (1200.0, {"valve": "ideal", "gains": "printed"}, ideal_valve),
+    "ideal-valve-printed": (1200.0, 1.2, {"valve": "ideal", "gains": "printed"}, ideal_valve),
 }
 
 
-def steps(rpm: float) -> int:
-    """1.2 engine cycles of 10-tick agent steps: opening, dwell, closing, landing, and the next cycle's delay shift."""
-    return round(1.2 * 120.0 / rpm * fvvha_gym.default_params()["sample_rate"] / 10)
+def steps(rpm: float, cycles: float) -> int:
+    """`cycles` engine cycles of 10-tick agent steps."""
+    return round(cycles * 120.0 / rpm * fvvha_gym.default_params()["sample_rate"] / 10)
 
 
-def run_both(rpm: float, env_kwargs: dict[str, Any], params: dict[str, float], gains: dict[str, Any]) -> tuple[np.ndarray, ...]:
-    """Both implementations over 1.2 cycles; copy 0 without residual, copy 1 with a random one."""
-    n_steps = steps(rpm)
+def run_both(rpm: float, cycles: float, env_kwargs: dict[str, Any], params: dict[str, float], gains: dict[str, Any]) -> tuple[np.ndarray, ...]:
+    """Both implementations over `cycles` cycles; copy 0 without residual, copy 1 with a random one."""
+    n_steps = steps(rpm, cycles)
     actions = np.zeros((n_steps, 2))
     actions[:, 1] = np.random.default_rng(1).uniform(-0.5, 0.5, n_steps)
     reference = BifBatch(2, rpm=rpm, p=params, gains=gains)
@@ -58,14 +63,16 @@ def run_both(rpm: float, env_kwargs: dict[str, Any], params: dict[str, float], g
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_rust_and_numpy_trajectories_agree(case: str) -> None:
-    rpm, env_kwargs, numpy_side = CASES[case]
+    rpm, cycles, env_kwargs, numpy_side = CASES[case]
     params, gains = numpy_side()
-    rust, numpy_lift, rust_reward, numpy_reward = run_both(rpm, env_kwargs, params, gains)
+    rust, numpy_lift, rust_reward, numpy_reward = run_both(rpm, cycles, env_kwargs, params, gains)
     difference = np.abs(rust - numpy_lift)
     print(f"{case}: max {difference.max():.3g} m, 95 % {np.quantile(difference, 0.95):.3g} m")
     # The comparison spans the whole stroke (peaks: 12.2 mm on the default valve
     # at 1200 r/min, 11.4 mm at 900 r/min, 12.0 mm on the ideal valve).
     assert rust.max() > 0.011, "the valve opened to about 12 mm"
+    peak = int(np.argmax(rust.max(axis=1)))
+    assert (rust[peak:].max(axis=1) < 20e-6).any(), "the comparison runs past the landing"
     # The implementations differ only in substep splitting and exp: sub-micrometre
     # agreement, except near landing, where the seat contact instant shifts a little.
     assert np.quantile(difference, 0.95) < 0.2e-6, np.quantile(difference, 0.95)

@@ -70,7 +70,8 @@ def test_bad_sweeps_fail_with_a_clear_error_before_writing_anything(tmp_path: Pa
 
 
 def test_a_run_killed_after_its_checkpoint_reached_the_budget_finishes_from_that_checkpoint(tmp_path: Path) -> None:
-    from agents.config import RunRecord, load_agent
+    from agents.config import RunRecord
+    from fvvha_gym.agents import load
     from agents.sweep import finish_at_checkpoint, resume_point
     from agents.train import train
 
@@ -87,4 +88,4 @@ def test_a_run_killed_after_its_checkpoint_reached_the_budget_finishes_from_that
     done = finish_at_checkpoint(folder, start, RunRecord.load(folder), 100)
     assert (done.status, done.num_timesteps, done.timesteps) == ("finished", 100, 100)
     assert (folder / "model.zip").read_bytes() == start.read_bytes()
-    assert record(folder)["status"] == "finished" and load_agent(folder).model.num_timesteps == 100
+    assert record(folder)["status"] == "finished" and load(folder).model.num_timesteps == 100

@@ -143,7 +143,7 @@ def test_sb3_adapter_resets_on_the_same_step_with_the_terminal_observation() -> 
 
 
 @pytest.mark.parametrize("algo", ["PPO", "SAC"])
-def test_sb3_learns_on_the_adapter(algo: str, tmp_path: Any) -> None:
+def test_sb3_trains_saves_and_reloads_a_model_on_the_adapter(algo: str, tmp_path: Any) -> None:
     import stable_baselines3
     from stable_baselines3.common.vec_env import VecNormalize
 

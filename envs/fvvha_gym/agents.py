@@ -14,15 +14,21 @@ model), ``vecnormalize.pkl`` (its observation-normalization statistics) and
 
 The environment package itself needs only numpy and gymnasium;
 stable-baselines3 (the ``sb3`` extra) is imported when :func:`load` is
-called.
+called. This is the one loader: the project's own commands (evaluation,
+export) load agents through it too.
+
+``vecnormalize.pkl`` is a pickle, and unpickling runs code: load run folders
+from sources you trust only. The exported policy file
+(``policy.safetensors``, :class:`fvvha_gym.NativePolicy`) holds data only.
 """
 
 from __future__ import annotations
 
 import json
 import warnings
+import zipfile
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -33,6 +39,9 @@ import numpy as np
 RUN_FILE = "run.json"
 MODEL_FILE = "model.zip"
 NORMALIZATION_FILE = "vecnormalize.pkl"
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+#: The entries of ``run.json`` that loading needs.
+RECORD_KEYS = ("algo", "env_id", "env_kwargs", "hyperparams")
 
 
 class RunFolderError(ValueError):
@@ -52,6 +61,8 @@ class Agent:
     algo: str
     env_id: str
     env_kwargs: Mapping[str, Any]
+    #: The whole run record (``run.json``): hyperparameters, seed, step counts, versions.
+    record: Mapping[str, Any]
 
     def predict(self, obs: Any, deterministic: bool = True) -> np.ndarray:
         raw = np.asarray(obs, dtype=np.float32)
@@ -84,41 +95,76 @@ def _read_record(folder: Path) -> dict[str, Any]:
         raise RunFolderError(f"{folder}: no {RUN_FILE}; a run folder holds {MODEL_FILE}, {NORMALIZATION_FILE} and {RUN_FILE}")
     try:
         record = json.loads(path.read_text())
-        return {key: record[key] for key in ("algo", "env_id", "env_kwargs", "hyperparams")}
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise RunFolderError(f"{path}: not a run record ({type(error).__name__}: {error})") from None
+    except json.JSONDecodeError as error:
+        raise RunFolderError(f"{path}: not a run record (JSONDecodeError: {error})") from None
+    missing = [key for key in RECORD_KEYS if not isinstance(record, dict) or key not in record]
+    if missing:
+        raise RunFolderError(f"{path}: not a run record (missing {', '.join(missing)})")
+    return record
+
+
+def companion(model_file: Path, kind: str) -> Path:
+    """The normalization statistics (`kind` "vecnormalize") or replay buffer
+    ("replay_buffer") saved with a model: beside ``model.zip`` as
+    ``vecnormalize.pkl``, or with a checkpoint ``<prefix>_<steps>_steps.zip``
+    as ``<prefix>_<kind>_<steps>_steps.pkl``."""
+    name = model_file.stem
+    prefix, sep, steps = name.rpartition("_steps")[0].rpartition("_")
+    if sep and steps.isdigit() and name.endswith("_steps"):
+        return model_file.with_name(f"{prefix}_{kind}_{steps}_steps.pkl")
+    return model_file.with_name(NORMALIZATION_FILE if kind == "vecnormalize" else REPLAY_BUFFER_FILE)
+
+
+def run_folder_of(model_file: Path) -> Path:
+    """The run folder of a model file: its own folder, or for a checkpoint the one above."""
+    for folder in (model_file.parent, model_file.parent.parent):
+        if (folder / RUN_FILE).is_file():
+            return folder
+    raise RunFolderError(f"{model_file}: no {RUN_FILE} in its folder or the one above")
 
 
 def _trained_without_normalization(record: Mapping[str, Any]) -> bool:
     return record["hyperparams"].get("normalize", False) is False
 
 
-def load(folder: str | PathLike[str]) -> Agent:
-    """The agent of a run folder: its model, normalization statistics and
+def load(path: str | PathLike[str]) -> Agent:
+    """The agent of a run folder (its ``model.zip``) or of a model file (a
+    checkpoint ``<prefix>_<steps>_steps.zip`` of its ``checkpoints/``
+    folder): the model, the normalization statistics saved with it and the
     recorded environment.
 
-    Raises :class:`RunFolderError` when ``run.json`` or ``model.zip`` is
-    missing, or when ``vecnormalize.pkl`` is missing for a run trained with
+    Raises :class:`RunFolderError` when the path, ``run.json`` or the model
+    is missing, or when the statistics are missing for a run trained with
     normalization (its policy fed raw observations acts on the wrong scale).
+    The statistics are a pickle: load only run folders you trust.
     """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise RunFolderError(f"{folder}: no such run folder")
-    record = _read_record(folder)
+    path = Path(path)
+    if path.is_dir():
+        folder, model_file = path, path / MODEL_FILE
+        record = _read_record(folder)
+        if not model_file.is_file():
+            raise RunFolderError(f"{folder}: no {MODEL_FILE}")
+    elif path.suffix == ".zip":
+        if not path.is_file():
+            raise RunFolderError(f"{path}: no such model file")
+        folder, model_file = run_folder_of(path), path
+        record = _read_record(folder)
+    else:
+        raise RunFolderError(f"{path}: no such run folder")
     algorithms = _algorithms()
     if record["algo"] not in algorithms:
         raise RunFolderError(f"{folder / RUN_FILE}: unknown algorithm {record['algo']!r}; expected one of {', '.join(algorithms)}")
-    model_file = folder / MODEL_FILE
-    if not model_file.is_file():
-        raise RunFolderError(f"{folder}: no {MODEL_FILE}")
-    statistics = folder / NORMALIZATION_FILE
+    statistics = companion(model_file, "vecnormalize")
     if not statistics.is_file() and not _trained_without_normalization(record):
         raise RunFolderError(
-            f"{folder}: no {NORMALIZATION_FILE}; this agent was trained on normalized observations "
+            f"{folder}: no {statistics.name}; this agent was trained on normalized observations "
             f"and acts on the wrong scale without its statistics (copy {NORMALIZATION_FILE} from the training output)"
         )
-    model = algorithms[record["algo"]].load(model_file, device="cpu")
-    agent = Agent(model, None, record["algo"], record["env_id"], dict(record["env_kwargs"]))
+    try:
+        model = algorithms[record["algo"]].load(model_file, device="cpu")
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
+        raise RunFolderError(f"{model_file}: cannot load a {record['algo']} model: {error}") from None
+    agent = Agent(model, None, record["algo"], record["env_id"], dict(record["env_kwargs"]), record)
     if not statistics.is_file():
         return agent
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -126,7 +172,7 @@ def load(folder: str | PathLike[str]) -> Agent:
     # The statistics are checked against the spaces of one copy of the recorded environment.
     normalization = VecNormalize.load(str(statistics), DummyVecEnv([agent.make_env]))
     normalization.training = False
-    return Agent(model, normalization, agent.algo, agent.env_id, agent.env_kwargs)
+    return replace(agent, normalization=normalization)
 
 
-__all__ = ["Agent", "RunFolderError", "load"]
+__all__ = ["MODEL_FILE", "NORMALIZATION_FILE", "REPLAY_BUFFER_FILE", "RUN_FILE", "Agent", "RunFolderError", "companion", "load", "run_folder_of"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
@@ -17,7 +18,7 @@ from . import _core
 EPISODE_KEYS = ("scenario", "engine_speed", "lift", "cycles", "randomize", "nominal_share", "sensor_noise", "max_lift_error")
 
 
-def training_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+def training_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The environment arguments of a training run: the id's registered ones
     under the run's own."""
     if env_id not in gymnasium.registry:

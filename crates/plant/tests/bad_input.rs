@@ -108,7 +108,7 @@ fn bad_estimators_seat_logic_settings_and_sensor_files_are_named() {
     let err = Backstepping::new(config, p).unwrap_err();
     assert!(matches!(err, Error::InvalidInput { name: "seat_drain_opening", .. }), "{err}");
 
-    let path = std::env::temp_dir().join(format!("fvvha-sensors-{}.toml", std::process::id()));
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("sensors-{}.toml", std::process::id()));
     std::fs::write(&path, "[lift]\nnoise = 1e-6\n").unwrap();
     let err = SensorConfig::resolve(path.to_str().unwrap()).unwrap_err();
     std::fs::remove_file(&path).unwrap();

@@ -61,7 +61,8 @@ fn write(dir: &Path, name: &str, tensors: &[Tensor], mut metadata: Value) -> Pat
 }
 
 fn temp_dir(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("fvvha-policy-{test}-{}", std::process::id()));
+    // Under the target directory, which cargo clean removes; not the system temp directory.
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("policy-{test}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
