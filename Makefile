@@ -87,14 +87,16 @@ test: test-rust test-python
 test-rust:
 	$(CARGO) test --workspace --locked
 
+# On every core (pytest-xdist), a test file per worker so module fixtures are built once;
+# the 25 slowest tests are listed at the end.
 test-python: develop
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile --durations=25
 
 # For the edit loop, a few minutes: the Rust unit tests and the Python tests
 # not marked slow (CI runs everything: `make test`).
 test-quick: develop
 	$(CARGO) test --workspace --locked --lib
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n auto --dist loadfile -m "not slow"
 
 # A long run of the fuzz suites that `make test` runs briefly: the Rust
 # property suite (proptest over arbitrary bytes; cargo-fuzz would need a nightly

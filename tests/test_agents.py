@@ -19,6 +19,8 @@ from fvvha_gym.agents import companion, load
 from agents.evaluation import Controller, EpisodeResult, Group, run_group, score
 from agents.train import train
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 ENV = "fvvha_gym/ValveLift-v1"
 #: One 1200 r/min cycle at 25 ticks per step: 200-step episodes.

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
+
 import numpy as np
+import pytest
 
 import fvvha_gym
 
@@ -51,11 +53,13 @@ def test_parameter_mapping_has_units_and_sources() -> None:
     assert all(entry["source"] and entry["unit"] for entry in info.values())
 
 
+@pytest.mark.slow
 def test_the_stub_matches_the_binary() -> None:
     done = subprocess.run([sys.executable, "-m", "mypy.stubtest", "fvvha_gym._core"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
 
 
+@pytest.mark.slow
 def test_the_package_type_checks() -> None:
     # By package name: the installed package may live in site-packages, which mypy will not check by path.
     done = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "-p", "fvvha_gym"], capture_output=True, text=True)

@@ -19,6 +19,8 @@ import fvvha_gym  # noqa: E402
 from agents import evaluation, report  # noqa: E402
 from agents.evaluation import Evaluation, Trace  # noqa: E402
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 CONTROLLERS = ("bif", "nobif", "pid", "residual")
 UNIT = re.compile(r"\[[^\]]+\]")

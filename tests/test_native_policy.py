@@ -29,6 +29,8 @@ from fvvha_gym.agents import Agent, load
 from fvvha_gym.policy import training_kwargs
 from fvvha_gym.vector import ValveLiftVectorEnv
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "agents" / "results"
 #: Every shipped run folder (one with a model), as a path below RESULTS.

@@ -11,6 +11,8 @@ import pytest
 import fvvha_gym
 from numpy_reference import BifBatch, dead_time_ticks
 
+pytestmark = pytest.mark.slow
+
 
 def default_valve() -> tuple[dict[str, float], dict[str, Any]]:
     return fvvha_gym.valve_params("default"), fvvha_gym.gains("matched")["bif"]

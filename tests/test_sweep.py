@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--timesteps", "600", "--checkpoint-freq", "200", "--eval-freq", "0", "--", "--n-envs", "2", "--env-kwargs", "cycles=1", "decimation=25",
         "--override", "learning_starts=100", "batch_size=32", "buffer_size=2000"]  # fmt: skip
