@@ -15,7 +15,8 @@ def test_simulate_records_trajectories_and_matches_the_environment_with_zero_res
     t = sim.trajectory
     assert set(t) == {"time", "lift", "velocity", "p_b", "p_c", "p_d", "spool", "reference", "command", "baseline_command"}
     assert all(len(v) == len(t["time"]) for v in t.values()) and len(t["time"]) > 1000
-    assert abs(t["lift"].max() - 0.012) < 1e-3  # BIF overshoots the real valve by 0.6 mm
+    # BIF overshoots the default valve's 12 mm by 0.57 mm (measured); 1.2x that.
+    assert 0 < t["lift"].max() - 0.012 < 0.68e-3
     assert [c["cycle"] for c in sim.cycles] == [0.0, 1.0]
     env = fvvha_gym.ValveLiftEnv()
     env.reset(seed=0)

@@ -84,7 +84,8 @@ def test_episode_truncates_after_its_cycles_with_python_types_and_per_cycle_metr
     assert [c["cycle"] for c in cycles] == [0.0, 1.0]
     # Zero residual = BIF alone: the settled cycle of the paper's case 1 with the matched gains.
     assert cycles[1] == fvvha_gym.simulate("bif", cycles=2, seed=0).cycles[1]
-    assert 0 < cycles[1]["max_abs_error"] < 2e-3 and 0 < cycles[1]["seating_velocity"] < 0.5
+    # Measured: 1.31 mm and 0.34 m/s; the bounds are 1.2x those.
+    assert 0 < cycles[1]["max_abs_error"] < 1.6e-3 and 0 < cycles[1]["seating_velocity"] < 0.41
     assert set(fvvha_gym.CYCLE_METRIC_NAMES) == set(cycles[1])
 
 

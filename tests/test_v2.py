@@ -46,8 +46,9 @@ def _zero_residual_cycle(env: gym.Env, seed: int) -> dict[str, Any]:
 def test_bif_opens_the_valve_on_v2_and_not_on_the_raw_readings() -> None:
     v2 = gym.make("fvvha_gym/ValveLift-v2")
     cycle = _zero_residual_cycle(v2, seed=1)
-    assert cycle["max_abs_error"] < 2.0e-3 and cycle["seating_velocity"] < 0.5, cycle
-    assert cycle["opening_delay_deg"] is not None and cycle["late_closing_ms"] < 10.0, cycle
+    # Measured: 1.61 mm, 0.43 m/s, 9.2 ms late closing; the bounds are about 1.2x those.
+    assert cycle["max_abs_error"] < 1.95e-3 and cycle["seating_velocity"] < 0.52, cycle
+    assert cycle["opening_delay_deg"] is not None and cycle["late_closing_ms"] < 11.0, cycle
     raw = gym.make("fvvha_gym/ValveLift-v2", estimator="measured", seat_logic=False, max_lift_error=20.0)
     cycle = _zero_residual_cycle(raw, seed=1)
     assert cycle["opening_delay_deg"] is None and cycle["max_abs_error"] > 11.9e-3, cycle

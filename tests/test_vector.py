@@ -102,7 +102,8 @@ def test_cycle_metrics_arrive_as_masked_arrays() -> None:
     for _ in range(200):
         *_, info = vec.step(np.zeros((2, 1)))
     assert info["_cycle"].all()
-    assert (info["cycle"]["max_abs_error"] < 5e-3).all() and info["cycle"]["_rms_error"].all()
+    # The first cycle, before the delay measurement acts: 2.58 mm (measured); 1.2x that.
+    assert (info["cycle"]["max_abs_error"] < 3.1e-3).all() and info["cycle"]["_rms_error"].all()
 
 
 def test_thread_count_does_not_change_results_and_copies_get_their_own_plants() -> None:

@@ -119,3 +119,30 @@ fn the_check_catches_an_upward_edge_a_sideways_edge_and_a_root_re_export() {
     assert!(problems[1].contains("physics/plant.rs:1") && problems[1].contains("crate::control"), "{}", problems[1]);
     assert!(problems[2].contains("task/mod.rs:1") && problems[2].contains("crate::experiments"), "{}", problems[2]);
 }
+
+/// The most lines of a Rust file in `crates/`: past it a file carries more
+/// than one concern and is split (data tables would be exempt; there are none).
+const MAX_FILE_LINES: usize = 600;
+
+#[test]
+fn no_rust_file_of_the_crates_passes_the_line_limit() {
+    let crates = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut files = Vec::new();
+    for krate in ["plant", "pyenv"] {
+        for folder in ["src", "tests", "examples", "benches"] {
+            let dir = crates.join(krate).join(folder);
+            if dir.is_dir() {
+                source_files(&dir, &mut files);
+            }
+        }
+    }
+    assert!(files.len() > 50, "found only {} files", files.len());
+    let long: Vec<String> = files
+        .iter()
+        .filter_map(|path| {
+            let lines = std::fs::read_to_string(path).unwrap().lines().count();
+            (lines > MAX_FILE_LINES).then(|| format!("{}: {lines} lines", path.display()))
+        })
+        .collect();
+    assert!(long.is_empty(), "over {MAX_FILE_LINES} lines:\n{}", long.join("\n"));
+}
