@@ -78,7 +78,7 @@ PACKAGE_SOURCES := $(shell git ls-files crates envs Cargo.toml Cargo.lock pyproj
 develop: setup
 	@$(MAKE) --no-print-directory $(BUILD_STAMP)
 $(BUILD_STAMP): $(PACKAGE_SOURCES)
-	VIRTUAL_ENV=$(abspath $(VENV)) maturin develop --profile python-dev
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --profile python-dev
 	@touch $@
 
 # Everything CI checks: the Rust tests (unit, physics, accuracy, paper cases, properties) and the Python tests.

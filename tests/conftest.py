@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
+import tempfile
 from typing import Any
 
 import gymnasium as gym
@@ -45,10 +47,18 @@ def close_figures() -> Any:
 
 
 @pytest.fixture(autouse=True, scope="session")
-def sb3_logs_in_the_session_directory(tmp_path_factory: pytest.TempPathFactory) -> Any:
+def logs_in_the_session_directories(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """stable-baselines3 writes each model's logs to ``$SB3_LOGDIR`` or, unset,
-    to a new ``SB3-<date>`` folder of the system temp directory; the tests'
-    go to their own temporary directory (and the subprocesses they start inherit it)."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
-        yield
+    to a new ``SB3-<date>`` folder of the system temp directory, and Ray its
+    sessions to ``$RAY_TMPDIR/ray`` or ``/tmp/ray``; the tests' go to their own
+    temporary directories (and the subprocesses they start inherit them).
+    Ray's gets a short path of its own, removed at the end: its socket paths
+    must stay within the 107 bytes of a Unix socket address."""
+    ray_dir = tempfile.mkdtemp(prefix="fvvha-ray-")
+    try:
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
+            patch.setenv("RAY_TMPDIR", ray_dir)
+            yield
+    finally:
+        shutil.rmtree(ray_dir, ignore_errors=True)
