@@ -242,16 +242,19 @@ impl Task {
                 break;
             }
         }
-        outcome.tracking = -w.tracking * squared_error_mm / f64::from(ticks.max(1));
+        outcome.tracking = reward::tracking(&w, squared_error_mm, ticks);
         outcome.reward = outcome.tracking + outcome.effort + outcome.seating;
         if let Some(message) = reward::bound_overflow(&mut outcome, self.sim.ticks()) {
             outcome.terminated.get_or_insert(Termination::NumericalFailure(message));
         }
         self.steps += 1;
         let cycles_done = self.sim.schedule().cycle_at(self.sim.time()).index;
-        // The step limit truncates like Gymnasium's TimeLimit (also on a terminating step).
-        outcome.truncated = (outcome.terminated.is_none() && cycles_done >= self.cycles)
-            || self.config.max_episode_steps.is_some_and(|m| self.steps >= m);
+        outcome.truncated = termination::truncates(
+            outcome.terminated.is_some(),
+            cycles_done >= self.cycles,
+            self.steps,
+            self.config.max_episode_steps,
+        );
         if !matches!(outcome.terminated, Some(Termination::NumericalFailure(_))) {
             self.write_observation();
         }

@@ -23,6 +23,12 @@ impl Default for RewardWeights {
     }
 }
 
+/// The tracking term of a step: minus the weight times the mean squared lift
+/// error \[mm^2\] over its `ticks` ticks.
+pub(super) fn tracking(weights: &RewardWeights, squared_error_mm: f64, ticks: u32) -> f64 {
+    -weights.tracking * squared_error_mm / f64::from(ticks.max(1))
+}
+
 /// Finite states can still square to an overflow (a landing at 1e160 m/s).
 /// Then the reward and its overflowed terms become the most negative finite
 /// value, and the message of the numerical failure that ends the episode is
