@@ -54,6 +54,16 @@ def test_bif_opens_the_valve_on_v2_and_not_on_the_raw_readings() -> None:
     assert cycle["opening_delay_deg"] is None and cycle["max_abs_error"] > 11.9e-3, cycle
 
 
+@pytest.mark.parametrize("valve", ["default", "ideal", "slow", "fast"])
+def test_every_valve_file_has_noise_matched_gains_and_its_v2_bif_opens_the_valve(valve: str) -> None:
+    assert fvvha_gym.gains("noise-matched", valve) != fvvha_gym.gains("matched", valve)
+    cycle = _zero_residual_cycle(gym.make("fvvha_gym/ValveLift-v2", valve=valve), seed=0)
+    # The settled cycle on the realistic sensors: the valve opens and tracks (2-3 mm on the
+    # realistic valves, under 1 mm on the ideal one: docs/controllers.md), never the 12 mm
+    # of a valve that stays shut.
+    assert cycle["max_abs_error"] < 4e-3, cycle
+
+
 def test_sensor_noise_is_seeded_and_none_gives_ideal_sensors() -> None:
     def run(**kwargs: Any) -> list[float]:
         return fvvha_gym.simulate("bif", cycles=1, record_every=50, **kwargs).trajectory["lift"].tolist()

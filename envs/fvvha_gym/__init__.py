@@ -109,8 +109,9 @@ def valve_params(valve: str = "default") -> dict[str, float]:
 
 def gains(gains: Any = "matched", valve: str = "default") -> dict[str, Any]:
     """The gains of every analytic controller (``bif``, ``nobif``, ``pid``,
-    ``ilc``): ``"matched"`` to the valve file `valve`, ``"printed"`` (paper
-    Tables 3-4), or a gain file path."""
+    ``ilc``): ``"matched"`` to the valve file `valve` on ideal sensors,
+    ``"noise-matched"`` to it under the realistic sensors (``-v2``),
+    ``"printed"`` (paper Tables 3-4), or a gain file path."""
     return _config.resolve_gains(gains, valve)
 
 
