@@ -54,14 +54,17 @@ def test_bif_opens_the_valve_on_v2_and_not_on_the_raw_readings() -> None:
     assert cycle["opening_delay_deg"] is None and cycle["max_abs_error"] > 11.9e-3, cycle
 
 
-@pytest.mark.parametrize("valve", ["default", "ideal", "slow", "fast"])
+#: BIF's max error [mm] in the settled cycle of a -v2 episode (seed 0) with each valve's
+#: noise-matched gains, measured: default 1.59, ideal 0.008, slow 1.88, fast 0.88.
+V2_VALVE_ERROR_MM = {"default": 1.59, "ideal": 0.008, "slow": 1.88, "fast": 0.88}
+
+
+@pytest.mark.parametrize("valve", list(V2_VALVE_ERROR_MM))
 def test_every_valve_file_has_noise_matched_gains_and_its_v2_bif_opens_the_valve(valve: str) -> None:
     assert fvvha_gym.gains("noise-matched", valve) != fvvha_gym.gains("matched", valve)
     cycle = _zero_residual_cycle(gym.make("fvvha_gym/ValveLift-v2", valve=valve), seed=0)
-    # The settled cycle on the realistic sensors: the valve opens and tracks (2-3 mm on the
-    # realistic valves, under 1 mm on the ideal one: docs/controllers.md), never the 12 mm
-    # of a valve that stays shut.
-    assert cycle["max_abs_error"] < 4e-3, cycle
+    # Within 1.2x of the measured error: a valve that stayed shut would miss by 12 mm.
+    assert cycle["max_abs_error"] < 1.2e-3 * V2_VALVE_ERROR_MM[valve], cycle
 
 
 def test_sensor_noise_is_seeded_and_none_gives_ideal_sensors() -> None:

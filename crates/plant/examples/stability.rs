@@ -13,8 +13,7 @@
 //! The `-v2` part does the same for BIF and noBIF reading through the model
 //! estimator, with the seat logic (`ControllerOptions::v2`), the estimator's
 //! states in the Jacobian, and the sensors ideal (their noise is an input,
-//! not a state). Gains: the `noise-matched` set of each valve where it
-//! resolves, else its matched set (the heading says where). The operating
+//! not a state). Gains: the `noise-matched` set of each valve. The operating
 //! points come from BIF's trajectory with those gains and options.
 //!
 //! `cargo run --release -p fvvha-plant --example stability [-- --json]`
@@ -29,8 +28,8 @@ use serde_json::{json, Value};
 
 const CONTROLLERS: [ControllerKind; 2] = [ControllerKind::Bif, ControllerKind::NoBif];
 
-/// The gain set the `-v2` part asks for first.
-const V2_GAINS: &str = "noise-matched";
+/// The gain set of the `-v2` part.
+const V2_GAINS: GainSet = GainSet::NoiseMatched;
 
 type Points = [(CyclePoint, ClosedLoop); 3];
 
@@ -105,16 +104,9 @@ fn main() -> Result<()> {
     // -v2: each valve's gains, and its points on BIF's -v2 trajectory with them.
     let mut v2_snapshots = Vec::new();
     let mut v2_tracking = Vec::new();
-    let mut fallbacks = Vec::new();
     for (valve, _) in VALVE_PRESETS {
         let params = Params::preset(valve)?;
-        let (gains, set) = match ControllerGains::resolve(V2_GAINS, &params) {
-            Ok(gains) => (gains, V2_GAINS),
-            Err(_) => {
-                fallbacks.push(valve);
-                (ControllerGains::shipped(GainSet::Matched, valve)?, GainSet::Matched.name())
-            }
-        };
+        let (gains, set) = (ControllerGains::shipped(V2_GAINS, valve)?, V2_GAINS.name());
         let trajectory = case_loop_with(params, ControllerKind::Bif, &gains, ControllerOptions::v2())?;
         let (points, error_mm) = tracked(&trajectory)?;
         v2_tracking.push(json!({ "valve": valve, "gains": set, "max_abs_error_mm": error_mm }));
@@ -166,14 +158,7 @@ fn main() -> Result<()> {
     }
 
     println!();
-    let gains_note = if fallbacks.is_empty() {
-        format!("gains {V2_GAINS}")
-    } else if fallbacks.len() == VALVE_PRESETS.len() {
-        format!("gains matched: {V2_GAINS} did not resolve for any valve")
-    } else {
-        format!("gains {V2_GAINS}, matched for {}, where {V2_GAINS} did not resolve", fallbacks.join(", "))
-    };
-    println!("-v2: the model estimator and the seat logic ({gains_note}):");
+    println!("-v2: the model estimator and the seat logic (gains {}):", V2_GAINS.name());
     println!();
     println!("| gains | controller | valve | opening | top | closing | clamped at |");
     println!("|---|---|---|---|---|---|---|");

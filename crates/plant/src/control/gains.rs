@@ -83,8 +83,12 @@ pub const MATCHED_GAIN_FILES: [(&str, &str); 4] = [
 ];
 
 /// The noise-matched gain files, by the valve file they were tuned for.
-pub const NOISE_MATCHED_GAIN_FILES: &[(&str, &str)] =
-    &[("default-valve", include_str!("../../gains/noise-matched/default-valve.toml"))];
+pub const NOISE_MATCHED_GAIN_FILES: [(&str, &str); 4] = [
+    ("default-valve", include_str!("../../gains/noise-matched/default-valve.toml")),
+    ("ideal-valve", include_str!("../../gains/noise-matched/ideal-valve.toml")),
+    ("slow-valve", include_str!("../../gains/noise-matched/slow-valve.toml")),
+    ("fast-valve", include_str!("../../gains/noise-matched/fast-valve.toml")),
+];
 
 impl ControllerGains {
     /// The paper's gains; the ILC settings (the paper has no ILC) from the
@@ -110,10 +114,9 @@ impl ControllerGains {
                 "one of \"default-valve\", \"ideal-valve\", \"slow-valve\", \"fast-valve\"",
             ),
             GainSet::NoiseMatched => (
-                NOISE_MATCHED_GAIN_FILES,
+                &NOISE_MATCHED_GAIN_FILES,
                 "gains/noise-matched",
-                "\"default-valve\": noise-matched gains ship for it only (make others with the tune_gains example, \
-                 --setup noisy)",
+                "one of \"default-valve\", \"ideal-valve\", \"slow-valve\", \"fast-valve\"",
             ),
         };
         let (_, text) = files.iter().find(|(name, _)| *name == valve).ok_or_else(|| Error::InvalidChoice {
@@ -222,9 +225,14 @@ mod tests {
         assert!(matches!("tuned".parse::<GainSet>(), Err(Error::InvalidChoice { name: "gains", .. })));
         let bad_valve = ControllerGains::shipped(GainSet::Matched, "wet-valve").unwrap_err();
         assert!(bad_valve.to_string().contains("wet-valve"), "{bad_valve}");
-        ControllerGains::shipped(GainSet::NoiseMatched, "default-valve").unwrap();
-        let not_shipped = ControllerGains::shipped(GainSet::NoiseMatched, "slow-valve").unwrap_err().to_string();
-        assert!(not_shipped.contains("slow-valve") && not_shipped.contains("--setup noisy"), "{not_shipped}");
+        // Every shipped valve file has both matched sets, and they differ (tuned apart).
+        for (valve, _) in crate::physics::params::VALVE_PRESETS {
+            let ideal = ControllerGains::shipped(GainSet::Matched, valve).unwrap();
+            let noisy = ControllerGains::shipped(GainSet::NoiseMatched, valve).unwrap();
+            assert_ne!(ideal, noisy, "{valve}");
+        }
+        let not_shipped = ControllerGains::shipped(GainSet::NoiseMatched, "wet-valve").unwrap_err().to_string();
+        assert!(not_shipped.contains("wet-valve") && not_shipped.contains("slow-valve"), "{not_shipped}");
         let text = ControllerGains::printed().to_toml("test");
         assert_eq!(ControllerGains::from_toml(&text, "inline").unwrap(), ControllerGains::printed());
         let missing = text.replace("kvs2 = 20.0\n", "");
