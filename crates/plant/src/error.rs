@@ -6,8 +6,10 @@
 
 use thiserror::Error;
 
-/// Everything that can go wrong in this crate.
+/// Everything that can go wrong in this crate. Variants may be added, so
+/// matches need a wildcard arm.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum Error {
     /// A parameter is outside its physically meaningful range.
     #[error("invalid parameter `{field}` = {value}: must be {allowed}")]
@@ -25,14 +27,31 @@ pub enum Error {
     #[error("gain file `{path}`: {message}")]
     GainFile { path: String, message: String },
     /// A parameter name that the parameter set does not have.
-    #[error("unknown parameter `{0}`")]
-    UnknownParameter(String),
+    #[error("unknown parameter `{field}`")]
+    UnknownParameter { field: String },
     /// A parameter file could not be read, parsed or written.
     #[error("parameter file `{path}`: {message}")]
     ParameterFile { path: String, message: String },
-    /// A configuration (of an environment task) could not be parsed or is inconsistent.
-    #[error("invalid configuration: {0}")]
-    Config(String),
+    /// A task configuration that is not valid JSON of the configuration's
+    /// shape (an unknown key, a wrong type); `message` is the parser's.
+    #[error("invalid configuration: {message}")]
+    ConfigSyntax { message: String },
+    /// Configuration entries that are valid alone but not together.
+    #[error("invalid configuration: {fields}: {reason}")]
+    IncompatibleOptions { fields: &'static str, reason: String },
+    /// A randomization range of one parameter that is not a factor range.
+    #[error("invalid configuration: randomize[{field:?}] = [{low}, {high}]: must be {allowed}")]
+    InvalidRange { field: String, low: f64, high: f64, allowed: &'static str },
+    /// A corner of the randomization ranges that gives an invalid plant:
+    /// `fields` are the randomized parameters of the violated constraint.
+    #[error("invalid configuration: randomize: the corner {corner} is infeasible: {reason}")]
+    InfeasibleRandomization { fields: Vec<String>, corner: String, reason: String },
+    /// An analysis or experiment asked of a setup it does not apply to.
+    #[error("{operation}: {reason}")]
+    Unsupported { operation: &'static str, reason: String },
+    /// A state snapshot that could not be encoded or decoded.
+    #[error("snapshot: {message}")]
+    Snapshot { message: String },
     /// The simulation produced a non-finite state.
     #[error("numerical failure at tick {tick} (t = {time:.6} s): {state}")]
     NumericalFailure { tick: u64, time: f64, state: String },

@@ -86,7 +86,7 @@ impl CycleMetrics {
 }
 
 /// Accumulates one cycle's metrics tick by tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CycleAccumulator {
     cycle: CycleAt,
     samples: u64,

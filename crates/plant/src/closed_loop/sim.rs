@@ -77,7 +77,7 @@ pub struct TickReport {
 /// The closed-loop simulation, generic over the controller: the shipped
 /// ones ([`AnyController`], the default) or any type implementing
 /// [`Controller`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClosedLoop<C: Controller = AnyController> {
     /// The plant's true parameters (the controller holds its nominal set).
     pub(crate) model: Model,
@@ -90,7 +90,8 @@ pub struct ClosedLoop<C: Controller = AnyController> {
     tick: u64,
     dt: f64,
     cycle: CycleAccumulator,
-    failure: Option<Error>,
+    /// The numerical failure that stopped the loop: (tick, time \[s\], state).
+    failure: Option<(u64, f64, String)>,
 }
 
 impl<C: Controller> ClosedLoop<C> {
@@ -161,8 +162,8 @@ impl<C: Controller> ClosedLoop<C> {
     /// One control tick with `residual` added to the baseline command. After
     /// a numerical failure every further tick returns the same error.
     pub fn tick(&mut self, residual: f64) -> Result<TickReport> {
-        if let Some(error) = &self.failure {
-            return Err(error.clone());
+        if let Some((tick, time, state)) = &self.failure {
+            return Err(Error::NumericalFailure { tick: *tick, time: *time, state: state.clone() });
         }
         require_finite("residual", residual)?;
         let t = self.time();
@@ -233,9 +234,8 @@ impl<C: Controller> ClosedLoop<C> {
     }
 
     fn fail(&mut self, state: String) -> Result<TickReport> {
-        let error = Error::NumericalFailure { tick: self.tick, time: self.time(), state };
-        self.failure = Some(error.clone());
-        Err(error)
+        self.failure = Some((self.tick, self.time(), state.clone()));
+        Err(Error::NumericalFailure { tick: self.tick, time: self.time(), state })
     }
 
     /// Runs `ticks` ticks without residual, optionally recording, and returns

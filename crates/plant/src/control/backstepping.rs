@@ -199,7 +199,7 @@ pub const KVC_REFERENCE_RPM: f64 = 1200.0;
 const SEATED_LIFT: f64 = 1e-5;
 
 /// The backstepping controller and its internal state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Backstepping {
     config: BacksteppingConfig,
     pub(crate) nominal: Model,
@@ -299,7 +299,7 @@ fn at_rest(sample: &RefSample) -> bool {
 }
 
 /// The seat logic's state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 struct SeatLogic {
     armed: bool,
     /// Whether the valve was seated at the last tick of the rest.

@@ -122,7 +122,7 @@ impl EstimatorConfig {
 }
 
 /// The estimator and its state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Estimator {
     config: EstimatorConfig,
     /// `lowpass`: the filter's weight per tick, 1 - exp(-2 pi f_c dt).

@@ -99,7 +99,7 @@ impl IlcSettings {
 }
 
 /// The learned feed-forward and the error record of the running cycle.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Ilc {
     pub settings: IlcSettings,
     dt: f64,
@@ -224,7 +224,7 @@ fn zero_phase_low_pass(values: &mut [f64], ratio: f64) {
 }
 
 /// BIF with the learned feed-forward added to its opening.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BifIlc {
     pub bif: Backstepping,
     pub ilc: Ilc,

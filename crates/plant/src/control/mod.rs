@@ -76,7 +76,7 @@ impl std::str::FromStr for ControllerKind {
 /// Any of the controllers, statically dispatched and clonable (snapshots).
 /// Held by value (no box) so a tick never touches the heap.
 #[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum AnyController {
     Backstepping(Backstepping),
     BifIlc(BifIlc),

@@ -38,7 +38,7 @@ impl Default for ObserverGains {
 }
 
 /// Observer state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Observer {
     pub gains: ObserverGains,
     /// x1^ \[m\], x2^ \[m/s\], x6^ \[m\].

@@ -51,7 +51,7 @@ impl PidGains {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Pid {
     pub gains: PidGains,
     pub(crate) nominal: Params,

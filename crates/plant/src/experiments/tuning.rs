@@ -271,7 +271,7 @@ impl TuningObjective {
             let cycles = sim.run_cycles(self.cycles(), None)?;
             let scored = cycles.len().saturating_sub(self.setup.scored_cycles as usize);
             let worst = cycles[scored..].iter().map(|c| self.setup.cycle_cost(c)).reduce(f64::max);
-            worst.ok_or_else(|| Error::Config("no cycle completed".into()))
+            worst.ok_or_else(|| Error::Unsupported { operation: "gain tuning", reason: "no cycle completed".into() })
         };
         run().map_or(FAILED_COST_MM, |cost| cost.min(FAILED_COST_MM))
     }
@@ -329,7 +329,7 @@ impl CostFunction for Counted<'_> {
 }
 
 fn tuning_error(e: argmin::core::Error) -> Error {
-    Error::Config(format!("gain tuning: {e}"))
+    Error::Unsupported { operation: "gain tuning", reason: e.to_string() }
 }
 
 /// What one search found.

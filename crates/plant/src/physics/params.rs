@@ -104,7 +104,7 @@ macro_rules! define_params {
             pub fn set(&mut self, name: &str, value: f64) -> Result<()> {
                 match name {
                     $( stringify!($field) => self.$field = value, )*
-                    _ => return Err(Error::UnknownParameter(name.to_string())),
+                    _ => return Err(Error::UnknownParameter { field: name.to_string() }),
                 }
                 Ok(())
             }
@@ -185,6 +185,12 @@ define_params! {
     sample_rate: "sr", "1/s", 50000.0, [1e3, 1e6], "paper section 4.1 (50 kHz control)";
 }
 
+/// The fields of each cross-field constraint of [`Params::validate`], as its
+/// [`Error::InconsistentParameters`] names them. Every constraint compares
+/// fields linearly, so over a box of factor ranges it is tightest at a corner.
+pub const CROSS_FIELD_CONSTRAINTS: [&str; 4] =
+    ["p_l, p_h", "p_min, p_l", "dead_band_pos, dead_band_neg, spool_limit", "x_max, stroke_end"];
+
 impl Params {
     /// Checks every field against its range and the cross-field constraints.
     /// The error names the first offending field and its allowed range.
@@ -195,18 +201,19 @@ impl Params {
             }
         }
         let inconsistent = |fields: &'static str, reason: String| Err(Error::InconsistentParameters { fields, reason });
+        let [pressures, low_pressures, dead_band, stroke] = CROSS_FIELD_CONSTRAINTS;
         if self.p_l >= self.p_h {
-            return inconsistent("p_l, p_h", format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h));
+            return inconsistent(pressures, format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h));
         }
         if self.p_min >= self.p_l {
             return inconsistent(
-                "p_min, p_l",
+                low_pressures,
                 format!("P_min = {} Pa must be below P_l = {} Pa", self.p_min, self.p_l),
             );
         }
         if self.dead_band_pos >= self.spool_limit || -self.dead_band_neg >= self.spool_limit {
             return inconsistent(
-                "dead_band_pos, dead_band_neg, spool_limit",
+                dead_band,
                 format!(
                     "the dead band [{}, {}] must lie inside the spool range +-{}",
                     self.dead_band_neg, self.dead_band_pos, self.spool_limit
@@ -215,7 +222,7 @@ impl Params {
         }
         if self.x_max > self.stroke_end {
             return inconsistent(
-                "x_max, stroke_end",
+                stroke,
                 format!("x_max = {} m exceeds the stroke end {} m", self.x_max, self.stroke_end),
             );
         }
@@ -493,7 +500,7 @@ mod tests {
         assert!(err.to_string().contains("unknown field `mass`"), "{err}");
         let err = Params::from_str_with_format("m = -0.2\n", false, "inline").unwrap_err();
         assert!(matches!(err, Error::InvalidParameter { field: "m", .. }), "{err}");
-        assert_eq!(Params::default().set("mass", 1.0), Err(Error::UnknownParameter("mass".into())));
+        assert_eq!(Params::default().set("mass", 1.0), Err(Error::UnknownParameter { field: "mass".into() }));
         let missing = Params::load(dir.join("missing.toml")).unwrap_err();
         assert!(missing.to_string().contains("missing.toml"), "{missing}");
         std::fs::remove_dir_all(&dir).ok();

@@ -52,7 +52,7 @@ impl PlantState {
 /// The parameters prepared for the right-hand side: the combinations the
 /// equations use, computed once (divisions and square roots out of the
 /// per-step path). Every physics function of the plant is a method of this.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Model {
     params: Params,
     two_over_rho: f64,

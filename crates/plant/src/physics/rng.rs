@@ -4,7 +4,7 @@
 //! independent of third-party crate versions.
 
 /// Deterministic pseudo-random generator; cloning it forks the stream.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rng {
     s: [u64; 4],
     spare_normal: Option<f64>,

@@ -128,7 +128,7 @@ impl SensorConfig {
 }
 
 /// What the controllers see each tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Readings {
     pub lift: f64,
     pub p_b: f64,
@@ -138,7 +138,7 @@ pub struct Readings {
 }
 
 /// The sensor set with its random stream.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sensors {
     pub config: SensorConfig,
     rng: Rng,

@@ -62,7 +62,7 @@ fn spool_transition(w: f64, zeta: f64, h: f64) -> [[f64; 2]; 2] {
 }
 
 /// Plant-side proportional valve: dead-time buffer and spool state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProportionalValve {
     /// Commands waiting out the dead time, one per control tick (ring buffer).
     pub(crate) pending: Vec<f64>,

@@ -11,7 +11,7 @@ pub const OFF_SEAT_LIFT: f64 = 20e-6;
 /// Finds when a lift signal passes half the cycle's maximum lift, rising and
 /// then falling, interpolated between samples. Used for the delay metrics and
 /// by the backstepping controller's delay measurement (eqs. 18-20).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HalfLiftCrossings {
     level: f64,
     previous: Option<(f64, f64)>,

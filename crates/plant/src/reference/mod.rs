@@ -118,7 +118,7 @@ pub struct RefSample {
 }
 
 /// Which cycle an instant belongs to.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CycleAt {
     /// 0-based engine cycle index.
     pub index: u64,
@@ -139,7 +139,7 @@ impl CycleAt {
 /// A sequence of engine cycles; after the last listed cycle the last one
 /// repeats forever. One entry gives the paper's steady cases; several give
 /// cycle-to-cycle changes of lift and engine speed (transient cases 3, 4).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LiftSchedule {
     cycles: Vec<CycleSpec>,
     starts: Vec<f64>,

@@ -5,11 +5,11 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::randomization::randomized;
+use super::randomization::{check_corners, randomized};
 use super::reward::RewardWeights;
 use super::scenario::Scenario;
 use crate::closed_loop::sim::{DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
-use crate::control::{ControllerGains, ControllerKind, ControllerOptions};
+use crate::control::{BacksteppingGains, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
 use crate::physics::ode::Method;
 use crate::physics::params::Params;
@@ -125,7 +125,7 @@ impl Default for TaskConfig {
 impl TaskConfig {
     /// Parses a JSON configuration.
     pub fn from_json(text: &str) -> Result<Self> {
-        serde_json::from_str(text).map_err(|e| Error::Config(e.to_string()))
+        serde_json::from_str(text).map_err(|e| Error::ConfigSyntax { message: e.to_string() })
     }
 
     /// The nominal parameters: defaults with the overrides applied, validated.
@@ -168,7 +168,7 @@ impl TaskConfig {
         }
         let w = self.reward;
         for (name, value) in
-            [("reward.tracking", w.tracking), ("reward.effort", w.effort), ("reward.seating", w.seating)]
+            [("reward.tracking", w.tracking), ("reward.effort", w.effort), ("reward.seating", w.seating), ("reward.failure", w.failure)]
         {
             if !(0.0..=1e6).contains(&value) {
                 return invalid(name, value, "in [0, 1e6]");
@@ -177,27 +177,57 @@ impl TaskConfig {
         if self.action_mode.has_gains()
             && !matches!(self.baseline, ControllerKind::Bif | ControllerKind::NoBif | ControllerKind::BifIlc)
         {
-            return Err(Error::Config(format!(
-                "action_mode {:?} schedules backstepping gains and needs baseline \"bif\", \"nobif\" or \"bif+ilc\", not \"{}\"",
-                self.action_mode,
-                self.baseline.name()
-            )));
+            return Err(Error::IncompatibleOptions {
+                fields: "action_mode, baseline",
+                reason: format!(
+                    "action_mode {:?} schedules backstepping gains and needs baseline \"bif\", \"nobif\" or \"bif+ilc\", not \"{}\"",
+                    self.action_mode,
+                    self.baseline.name()
+                ),
+            });
+        }
+        if self.action_mode.has_gains() {
+            // The held gain actions reach the factors gain_range^+-1: both
+            // ends must give valid gains, so that no step can fail on them.
+            for base in [self.gains.bif, self.gains.nobif] {
+                for factor in [self.gain_range, self.gain_range.recip()] {
+                    scaled_gains(&base, [factor; GAIN_FACTORS]).validate()?;
+                }
+            }
         }
         self.sensors.validate()?;
         self.gains.validate()?;
         self.controller_options.estimator.validate()?;
         let nominal = self.nominal_params()?;
-        for (name, &[lo, hi]) in &self.randomize {
-            if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi) {
-                return Err(Error::Config(format!(
-                    "randomize[{name:?}] = [{lo}, {hi}]: must be factors 0 < low <= high"
-                )));
+        for (name, &[low, high]) in &self.randomize {
+            if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high) {
+                return Err(Error::InvalidRange {
+                    field: name.clone(),
+                    low,
+                    high,
+                    allowed: "factors 0 < low <= high",
+                });
             }
-            for factor in [lo, hi] {
-                randomized(&nominal, name, factor)?;
+            for factor in [low, high] {
+                randomized(&nominal, [(name.as_str(), factor)])?;
             }
         }
+        check_corners(&nominal, &self.randomize)?;
         self.scenario.validate()?;
         Ok(nominal)
+    }
+}
+
+/// `base` with the gain factors `f` on k_1, k_2 (k_2s1, k_2s2), k_vs (k_vs1,
+/// k_vs2) and k_vc.
+pub(super) fn scaled_gains(base: &BacksteppingGains, f: [f64; GAIN_FACTORS]) -> BacksteppingGains {
+    BacksteppingGains {
+        k1: base.k1 * f[0],
+        k2s1: base.k2s1 * f[1],
+        k2s2: base.k2s2 * f[1],
+        kvs1: base.kvs1 * f[2],
+        kvs2: base.kvs2 * f[2],
+        kvc: base.kvc * f[3],
+        ..*base
     }
 }

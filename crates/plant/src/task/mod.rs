@@ -12,12 +12,14 @@ mod observation;
 mod randomization;
 mod reward;
 mod scenario;
+mod snapshot;
 mod termination;
 
 pub use config::{ActionMode, TaskConfig, GAIN_FACTORS, MAX_CYCLES, MAX_DECIMATION, MAX_EPISODE_STEPS};
 pub use observation::{GAIN_FACTOR_NAMES, OBSERVATION_NAMES, OBS_BOUND};
-pub use reward::RewardWeights;
+pub use reward::{RewardWeights, DEFAULT_FAILURE_PENALTY, TERM_LIMIT};
 pub use scenario::{Scenario, MAX_SCHEDULE_CYCLES, RPM_RANGE};
+pub use snapshot::MAGIC as SNAPSHOT_MAGIC;
 pub use termination::Termination;
 
 use crate::closed_loop::metrics::CycleMetrics;
@@ -36,6 +38,8 @@ pub struct StepOutcome {
     pub tracking: f64,
     pub effort: f64,
     pub seating: f64,
+    /// Minus the failure weight on a step that ends in a numerical failure, else 0.
+    pub failure: f64,
     pub terminated: Option<Termination>,
     pub truncated: bool,
     /// The engine cycle that completed during the step, if any.
@@ -46,8 +50,15 @@ pub struct StepOutcome {
     pub command: f64,
 }
 
-/// One environment: configuration, episode seed stream and the closed loop.
+/// An episode built but not started: see [`Task::next_episode`].
 #[derive(Debug, Clone)]
+pub struct NextEpisode {
+    seeds: Rng,
+    sim: ClosedLoop,
+}
+
+/// One environment: configuration, episode seed stream and the closed loop.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Task {
     config: TaskConfig,
     nominal: Params,
@@ -81,7 +92,7 @@ impl Task {
             steps: 0,
             last_obs: vec![0.0; obs_dim],
         };
-        task.start_episode()?;
+        task.reset(Some(0))?;
         Ok(task)
     }
 
@@ -138,23 +149,33 @@ impl Task {
     /// `None` continues it. The episode's scenario draw, plant randomization
     /// and sensor noise all derive from the episode seed.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
-        if let Some(seed) = seed {
-            self.seeds = Rng::new(seed);
-        }
-        self.start_episode()
+        let episode = self.next_episode(seed)?;
+        self.begin(episode);
+        Ok(())
     }
 
-    fn start_episode(&mut self) -> Result<()> {
-        let mut rng = Rng::new(self.seeds.next_u64());
+    /// The episode that [`Task::reset`] with `seed` would start, built
+    /// without changing the task, so that a batch can build every copy's
+    /// next episode before it starts any. Once the configuration validated,
+    /// this cannot fail: every corner of the randomization was checked.
+    pub fn next_episode(&self, seed: Option<u64>) -> Result<NextEpisode> {
+        let mut seeds = seed.map_or_else(|| self.seeds.clone(), Rng::new);
+        let mut rng = Rng::new(seeds.next_u64());
         let truth = randomization::draw_truth(&self.nominal, &self.config, &mut rng)?;
         let sensor_seed = rng.next_u64();
-        self.sim = Self::build(&self.config, self.nominal, truth, sensor_seed, &mut rng)?;
+        let sim = Self::build(&self.config, self.nominal, truth, sensor_seed, &mut rng)?;
+        Ok(NextEpisode { seeds, sim })
+    }
+
+    /// Starts `episode`, built by [`Task::next_episode`] of this task.
+    pub fn begin(&mut self, episode: NextEpisode) {
+        self.seeds = episode.seeds;
+        self.sim = episode.sim;
         self.gain_actions = [0.0; GAIN_FACTORS];
         self.readings = self.at_rest_readings();
         self.baseline_command = 0.0;
         self.steps = 0;
         self.write_observation();
-        Ok(())
     }
 
     fn at_rest_readings(&self) -> Readings {
@@ -204,6 +225,7 @@ impl Task {
             tracking: 0.0,
             effort: -w.effort * residual_action * residual_action,
             seating: 0.0,
+            failure: 0.0,
             terminated: None,
             truncated: false,
             completed_cycle: None,
@@ -244,7 +266,8 @@ impl Task {
         }
         outcome.tracking = reward::tracking(&w, squared_error_mm, ticks);
         outcome.reward = outcome.tracking + outcome.effort + outcome.seating;
-        if let Some(message) = reward::bound_overflow(&mut outcome, self.sim.ticks()) {
+        let failed = matches!(outcome.terminated, Some(Termination::NumericalFailure(_)));
+        if let Some(message) = reward::settle_failure(&mut outcome, &w, failed, self.sim.ticks()) {
             outcome.terminated.get_or_insert(Termination::NumericalFailure(message));
         }
         self.steps += 1;
@@ -272,16 +295,7 @@ impl Task {
             return Ok(());
         };
         let f = self.gain_actions.map(|a| self.config.gain_range.powf(a));
-        let gains = BacksteppingGains {
-            k1: base.k1 * f[0],
-            k2s1: base.k2s1 * f[1],
-            k2s2: base.k2s2 * f[1],
-            kvs1: base.kvs1 * f[2],
-            kvs2: base.kvs2 * f[2],
-            kvc: base.kvc * f[3],
-            ..base
-        };
-        controller.set_gains(gains)
+        controller.set_gains(config::scaled_gains(&base, f))
     }
 }
 

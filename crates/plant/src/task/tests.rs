@@ -112,7 +112,7 @@ fn gain_actions_scale_the_baseline_gains() {
     assert_eq!(gains.kvc, table.kvc * 2f64.sqrt());
     assert_eq!(&t.observation()[16..], &[1.0, -1.0, 0.0, 0.5]);
     let wrong = TaskConfig { action_mode: ActionMode::Gains, baseline: ControllerKind::Pid, ..TaskConfig::default() };
-    assert!(matches!(Task::new(wrong), Err(Error::Config(_))));
+    assert!(matches!(Task::new(wrong), Err(Error::IncompatibleOptions { fields: "action_mode, baseline", .. })));
 }
 
 #[test]
@@ -124,14 +124,14 @@ fn bad_actions_and_configs_are_rejected_by_name() {
     assert_eq!(t.observation(), &before[..]);
     let mut config = TaskConfig::default();
     config.randomize.insert("nonsense".into(), [0.9, 1.1]);
-    assert!(matches!(Task::new(config), Err(Error::UnknownParameter(_))));
+    assert!(matches!(Task::new(config), Err(Error::UnknownParameter { .. })));
     let mut config = TaskConfig::default();
     config.randomize.insert("m".into(), [-1.0, 1.1]);
-    assert!(matches!(Task::new(config), Err(Error::Config(_))));
+    assert!(matches!(Task::new(config), Err(Error::InvalidRange { field, .. }) if field == "m"));
     let mut config = TaskConfig::default();
     config.params.insert("m".into(), -1.0);
     assert!(matches!(Task::new(config), Err(Error::InvalidParameter { field: "m", .. })));
-    assert!(matches!(TaskConfig::from_json(r#"{"decimaton": 3}"#), Err(Error::Config(m)) if m.contains("decimaton")));
+    assert!(matches!(TaskConfig::from_json(r#"{"decimaton": 3}"#), Err(Error::ConfigSyntax { message }) if message.contains("decimaton")));
 }
 
 #[test]
@@ -224,5 +224,84 @@ fn a_nominal_share_of_episodes_keeps_the_nominal_plant_reproducibly() {
     for share in [-0.1, 1.5, f64::NAN] {
         let config = TaskConfig { nominal_share: share, ..TaskConfig::default() };
         assert!(matches!(Task::new(config), Err(Error::InvalidInput { name: "nominal_share", .. })));
+    }
+}
+
+#[test]
+fn a_corner_of_the_randomization_that_breaks_a_constraint_is_refused_naming_both_fields() {
+    let mut config = TaskConfig::default();
+    config.randomize.insert("x_max".into(), [1.0, 1.3]);
+    config.randomize.insert("stroke_end".into(), [0.8, 1.0]);
+    match Task::new(config.clone()) {
+        Err(Error::InfeasibleRandomization { fields, corner, .. }) => {
+            assert_eq!(fields, ["x_max", "stroke_end"]);
+            assert_eq!(corner, "stroke_end x 0.8, x_max x 1.3");
+        }
+        other => panic!("expected the infeasible corner, got {other:?}"),
+    }
+    // Each end alone is a valid plant: only the corner is infeasible.
+    for (name, range) in [("x_max", [1.0, 1.3]), ("stroke_end", [0.8, 1.0])] {
+        let alone = TaskConfig { randomize: [(name.to_string(), range)].into(), ..TaskConfig::default() };
+        assert!(Task::new(alone).is_ok(), "{name}");
+    }
+}
+
+#[test]
+fn a_configuration_that_validates_starts_every_episode() {
+    // Ranges on the fields of every cross-field constraint, some infeasible at
+    // a corner: whatever validates must never fail to start an episode.
+    let names = ["p_l", "p_h", "p_min", "x_max", "stroke_end", "dead_band_pos", "spool_limit"];
+    let mut draws = Rng::new(3);
+    let (mut accepted, mut refused) = (0, 0);
+    for _ in 0..60 {
+        let mut config = TaskConfig { scenario: Scenario::random(), cycles: Some(1), ..TaskConfig::default() };
+        for name in names {
+            if draws.uniform() < 0.5 {
+                let low = 0.5 + 0.5 * draws.uniform();
+                config.randomize.insert(name.into(), [low, low + 0.6 * draws.uniform()]);
+            }
+        }
+        let Ok(mut t) = Task::new(config) else {
+            refused += 1;
+            continue;
+        };
+        accepted += 1;
+        for seed in 0..40 {
+            t.reset(Some(seed)).expect("a validated configuration starts every episode");
+        }
+    }
+    assert!(accepted > 5 && refused > 5, "both kinds drawn: {accepted} accepted, {refused} refused");
+}
+
+#[test]
+fn a_snapshot_continues_exactly_as_the_original_and_a_damaged_one_is_refused() {
+    let mut config = TaskConfig {
+        baseline: ControllerKind::BifIlc,
+        action_mode: ActionMode::ResidualGains,
+        scenario: Scenario::random(),
+        sensors: crate::physics::sensors::SensorConfig::realistic(),
+        controller_options: crate::control::ControllerOptions::v2(),
+        ..TaskConfig::default()
+    };
+    config.randomize.insert("m".into(), [0.8, 1.2]);
+    let mut original = task(config);
+    original.reset(Some(11)).unwrap();
+    let action = |i: usize| [0.3 * (i as f64 * 0.1).sin(), 0.2, -0.1, 0.0, 0.4];
+    for i in 0..700 {
+        original.step(&action(i)).unwrap();
+    }
+    let bytes = original.snapshot();
+    let mut copy = Task::from_snapshot(&bytes).unwrap();
+    for i in 700..1400 {
+        assert_eq!(copy.step(&action(i)).unwrap(), original.step(&action(i)).unwrap(), "step {i}");
+        assert_eq!(copy.observation(), original.observation());
+    }
+    copy.reset(None).unwrap();
+    original.reset(None).unwrap();
+    assert_eq!(copy.sim().params(), original.sim().params(), "the seed stream is part of the snapshot");
+    let mut altered = bytes.clone();
+    *altered.last_mut().unwrap() ^= 1;
+    for damaged in [&bytes[..bytes.len() - 1], &altered[..], &bytes[..20], b"not a snapshot"] {
+        assert!(matches!(Task::from_snapshot(damaged), Err(Error::Snapshot { .. })));
     }
 }
