@@ -3,6 +3,7 @@ Rust object, stepped in one call with the GIL released, in parallel."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -12,7 +13,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _config, _core
-from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, TERMINATION_REASONS, as_actions, check_options, make_spaces
+from ._errors import invalid_input
+from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, TERMINATION_REASONS, as_actions, make_spaces
 
 
 def validate_vector_params(params: Sequence[Any] | None, num_envs: int) -> list[Any]:
@@ -69,7 +71,43 @@ def seed_list(seed: int | Sequence[int] | None, num_envs: int) -> list[int | Non
 
 
 #: The autoreset modes supported, and the Rust batch's name of each.
-AUTORESET = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step"}
+AUTORESET = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
+VALUE_ROW = {name: i for i, name in enumerate(_core.VALUE_ROWS)}
+FLAG_ROW = {name: i for i, name in enumerate(_core.FLAG_ROWS)}
+#: The rows of the core's value array that are step info (after the reward).
+INFO_ROWS = slice(1, len(_core.VALUE_ROWS))
+
+
+def reset_mask(options: Mapping[str, Any] | None, num_envs: int) -> np.ndarray | None:
+    """``options["reset_mask"]`` checked as Gymnasium's ``SyncVectorEnv`` checks
+    it (a bool array of shape (num_envs,) with a True entry), or None."""
+    if not options:
+        return None
+    unknown = sorted(set(options) - {"reset_mask"})
+    if unknown:
+        raise invalid_input(f"reset: unknown options {unknown}; the vector environment takes only reset_mask", field="options", value=unknown, allowed="reset_mask")
+    mask = options["reset_mask"]
+    if not isinstance(mask, np.ndarray):
+        raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
+    if mask.shape != (num_envs,):
+        raise invalid_input(f"`options['reset_mask']` must have shape `({num_envs},)`, got {mask.shape}", field="reset_mask", value=mask.shape, allowed=f"shape ({num_envs},)")
+    if mask.dtype != np.bool_:
+        raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
+    if not mask.any():
+        raise invalid_input(f"`options['reset_mask']` must contain a boolean array with at least one True value, got reset_mask={mask}", field="reset_mask", value=mask.tolist(), allowed="at least one True entry")
+    return mask
+
+
+def batch_actions(actions: Any, num_envs: int, action_dim: int) -> np.ndarray:
+    """Actions for the core as they are when already a float32 or float64 array
+    (the core checks shape and finiteness), else converted and checked here."""
+    if type(actions) is np.ndarray and actions.dtype in (np.float32, np.float64) and actions.ndim == 2:
+        return actions
+    return as_actions(actions, num_envs, action_dim, batched=True)
 
 
 
@@ -91,17 +129,30 @@ class ValveLiftVectorEnv(VectorEnv):
 
     ``autoreset_mode``: Gymnasium's ``NEXT_STEP`` (default: the step after
     an episode ended returns the reset observation, reward 0 and no
-    termination, ignoring its action) or ``SAME_STEP`` (the ending step
+    termination, ignoring its action), ``SAME_STEP`` (the ending step
     returns the reset observation, with ``info["final_obs"]`` and
-    ``info["final_info"]``). ``info`` is a dict of arrays, each key with a
+    ``info["final_info"]``) or ``DISABLED`` (copies are reset only by
+    ``reset(options={"reset_mask": mask})``, which resets the copies where
+    ``mask`` is True and returns every copy's observation). Where
+    Gymnasium's ``SyncVectorEnv`` asserts on stepping a copy whose episode
+    ended, this one leaves that copy alone: no simulation, its action
+    ignored, its last observation, reward 0, no termination or truncation,
+    and every info mask False; so an evaluation steps only the copies it
+    still runs. ``copy`` (default True), as in ``SyncVectorEnv``: with
+    False, ``step()`` returns the batch's own arrays, overwritten by the
+    next step. ``info`` is a dict of arrays, each key with a
     ``_key`` mask; ``info["cycle"]`` is a dict of arrays of the per-cycle
     metrics with mask ``_cycle``, each metric with its own mask too, False
     (and the value 0) where the cycle could not measure it.
 
-    Like the single environment, ``step()`` before the first ``reset()``
-    raises ``gymnasium.error.ResetNeeded``; after ``close()`` (which frees
-    the batch) ``step()``, ``reset()`` and ``true_params()`` raise
-    ``gymnasium.error.ClosedEnvironmentError``.
+    A step or reset either succeeds for every copy or changes none: every
+    action (and seed) is checked, and every episode built, before any copy
+    moves. Like the single environment, ``step()`` before the first
+    ``reset()`` raises ``gymnasium.error.ResetNeeded``; after ``close()``
+    (which frees the batch) ``step()``, ``reset()`` and ``true_params``
+    raise ``gymnasium.error.ClosedEnvironmentError``. Pickling and
+    ``copy.deepcopy`` take a snapshot of every copy's state: the copy
+    continues exactly as the original, and reads no files.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -113,13 +164,17 @@ class ValveLiftVectorEnv(VectorEnv):
         num_threads: int | None = None,
         params_per_env: Sequence[Any] | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        copy: bool = True,
         **kwargs: Any,
     ) -> None:
         if "render_mode" in kwargs and kwargs.pop("render_mode") is not None:
             raise ValueError("the vector environment does not render; use the single environment")
         mode = next((m for m in AUTORESET if autoreset_mode in (m, m.value)), None)
         if mode is None:
-            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP, got {autoreset_mode!r}")
+            raise invalid_input(
+                f"autoreset_mode must be AutoresetMode.NEXT_STEP, SAME_STEP or DISABLED, got {autoreset_mode!r}",
+                field="autoreset_mode", value=repr(autoreset_mode), allowed="AutoresetMode.NEXT_STEP, SAME_STEP or DISABLED",
+            )
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self._batch = make_batch(num_envs, AUTORESET[mode], num_threads, max_episode_steps, params_per_env, kwargs)
@@ -128,26 +183,52 @@ class ValveLiftVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
+        self.copy = bool(copy)
         self._seeded = False
         self._needs_reset = True
+        self._bind_outputs()
+
+    def _bind_outputs(self) -> None:
+        """Views of the arrays the batch writes each step in place."""
+        out = self._batch.outputs
+        values, flags = out["values"], out["flags"]
+        self._out = out
+        self._obs = out["obs"]
+        self._reward = values[VALUE_ROW["reward"]]
+        self._info_values = values[INFO_ROWS]
+        self._terminated = flags[FLAG_ROW["terminated"]]
+        self._truncated = flags[FLAG_ROW["truncated"]]
+        self._stepped = flags[FLAG_ROW["stepped"]]
+        self._cycle_mask = flags[FLAG_ROW["cycle"]]
+        self._final_mask = flags[FLAG_ROW["final"]]
+
+    # Pickled by the batch's snapshot; the views are rebound to the new batch.
+    def __getstate__(self) -> dict[str, Any]:
+        return {key: value for key, value in self.__dict__.items() if key not in VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self._batch is not None:
+            self._bind_outputs()
 
     @property
     def num_threads(self) -> int:
         return int(open_batch(self, "num_threads").num_threads)
 
-    def true_params(self) -> list[dict[str, float]]:
-        """The true plant parameters of each copy's current episode."""
-        return [dict(p) for p in open_batch(self, "true_params()").true_params()]
+    @property
+    def true_params(self) -> TrueParams:
+        """The true plant parameters of each copy's current episode, one dict per copy."""
+        return TrueParams(dict(p) for p in open_batch(self, "true_params").true_params())
 
     def reset(
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         batch = open_batch(self, "reset()")
-        check_options(options)
+        mask = reset_mask(options, self.num_envs)
         seeds = seed_list(seed, self.num_envs)
         if seed is None and not self._seeded:
             seeds = list(entropy_seeds(self.num_envs))
-        obs = batch.reset(seeds)
+        obs = batch.reset(seeds, None if mask is None else mask.tolist())
         self._seeded = True
         self._needs_reset = False
         return obs, {}
@@ -156,48 +237,81 @@ class ValveLiftVectorEnv(VectorEnv):
         batch = open_batch(self, "step()")
         if self._needs_reset:
             raise ResetNeeded("Cannot call step() before reset(): call reset() first")
-        out = batch.step(as_actions(actions, self.num_envs, batch.action_dim, batched=True))
-        if self.autoreset_mode is AutoresetMode.NEXT_STEP:
-            info = step_info(out, ~out["was_reset"])
-        else:
-            done = out["final_mask"]
-            info = step_info(out, ~done)
-            if done.any():
+        any_cycle, any_terminated, any_final, failures = batch.step_into(batch_actions(actions, self.num_envs, batch.action_dim))
+        copy = self.copy
+        values = self._info_values.copy()
+        rare = (any_cycle, any_terminated, failures)
+        if self.autoreset_mode is AutoresetMode.SAME_STEP:
+            done = self._final_mask.copy()
+            info = step_info(self._out, values, ~done, *rare)
+            if any_final:
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
-                    final_obs[i] = out["final_obs"][i]
-                info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(out, done), _final_info=done)
-        return out["obs"], out["reward"], out["terminated"], out["truncated"], info
+                    final_obs[i] = self._out["final_obs"][i].copy()
+                info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(self._out, values, done, *rare), _final_info=done)
+        else:
+            info = step_info(self._out, values, self._stepped.copy(), *rare)
+        if not copy:
+            return self._obs, self._reward, self._terminated, self._truncated, info
+        return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
 
     def close_extras(self, **kwargs: Any) -> None:
         self._batch = None
 
 
-def step_info(out: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
-    """Gymnasium's dict-of-arrays info of a batch step for the copies in `mask`."""
+#: Attributes of the vector environment that view the batch's arrays.
+VIEWS = ("_out", "_obs", "_reward", "_info_values", "_terminated", "_truncated", "_stepped", "_cycle_mask", "_final_mask")
+
+
+class TrueParams(list):  # type: ignore[type-arg]
+    """A list of per-copy parameter dicts that can still be called, as
+    ``true_params()`` was a method before fvvha-gym 0.2 (deprecated)."""
+
+    def __call__(self) -> list[dict[str, float]]:
+        warnings.warn(
+            "ValveLiftVectorEnv.true_params is a property since fvvha-gym 0.2; calling it goes in 0.3",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return list(self)
+
+
+def step_info(
+    out: Mapping[str, np.ndarray],
+    values: np.ndarray,
+    mask: np.ndarray,
+    any_cycle: bool,
+    any_terminated: bool,
+    failures: list[str | None] | None,
+) -> dict[str, Any]:
+    """Gymnasium's dict-of-arrays info of a batch step for the copies in
+    `mask`: the step values (a copy, one row per key of ``STEP_INFO_KEYS``),
+    and the cycle metrics and terminations of the copies in `mask`."""
     info: dict[str, Any] = {}
-    for key in STEP_INFO_KEYS:
-        info[key] = out[key]
+    for key, row in zip(STEP_INFO_KEYS, values):
+        info[key] = row
         info[f"_{key}"] = mask
-    cycle_mask = out["cycle_mask"] & mask
-    if cycle_mask.any():
-        # A metric a cycle could not measure (NaN from the core) is 0 with a False mask.
-        measured = cycle_mask[:, None] & ~np.isnan(out["cycle"])
-        values = np.where(measured, out["cycle"], 0.0)
-        info["cycle"] = {name: values[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
-        info["cycle"].update({f"_{name}": measured[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)})
-        info["_cycle"] = cycle_mask
-    terminated = out["terminated"] & mask
-    if terminated.any():
-        reasons = np.full(len(mask), None, dtype=object)
-        failures = np.full(len(mask), None, dtype=object)
-        for i in np.flatnonzero(terminated):
-            reasons[i] = TERMINATION_REASONS[int(out["termination"][i])]
-            failures[i] = out["failure"][i]
-        info["termination_reason"] = reasons
-        info["_termination_reason"] = terminated
-        failed = np.array([f is not None for f in failures])
-        if failed.any():
-            info["failure"] = failures
-            info["_failure"] = failed
+    if any_cycle:
+        cycle_mask = out["flags"][FLAG_ROW["cycle"]] & mask
+        if cycle_mask.any():
+            # A metric a cycle could not measure (NaN from the core) is 0 with a False mask.
+            cycle = out["cycle"]
+            measured = cycle_mask[:, None] & ~np.isnan(cycle)
+            metrics = np.where(measured, cycle, 0.0)
+            info["cycle"] = {name: metrics[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
+            info["cycle"].update({f"_{name}": measured[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)})
+            info["_cycle"] = cycle_mask
+    if any_terminated:
+        terminated = out["flags"][FLAG_ROW["terminated"]] & mask
+        if terminated.any():
+            reasons = np.full(len(mask), None, dtype=object)
+            for i in np.flatnonzero(terminated):
+                reasons[i] = TERMINATION_REASONS[int(out["termination"][i])]
+            info["termination_reason"] = reasons
+            info["_termination_reason"] = terminated
+            if failures is not None:
+                failed = terminated & np.array([f is not None for f in failures])
+                if failed.any():
+                    info["failure"] = np.array([f if m else None for f, m in zip(failures, failed)], dtype=object)
+                    info["_failure"] = failed
     return info

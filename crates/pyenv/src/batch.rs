@@ -6,14 +6,14 @@ use std::collections::BTreeMap;
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
 use fvvha_plant::task::{Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
 use fvvha_plant::{Error, Task, TaskConfig};
-use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use rayon::prelude::*;
 
-use crate::errors::{detached, guarded, to_py, InvalidInputError};
+use crate::errors::{detached, guarded, invalid_input, to_py, Value};
 use crate::params::params_map;
 
 /// The most environments of one batch and threads of its pool.
@@ -37,13 +37,57 @@ enum Autoreset {
 pub(crate) struct TaskBatch {
     tasks: Vec<Task>,
     autoreset: Autoreset,
-    needs_reset: Vec<bool>,
+    /// Per task, its episode ended: NEXT_STEP resets it on the next step;
+    /// without autoreset, steps leave it alone until it is reset.
+    ended: Vec<bool>,
+    /// The threads asked for (None: every core), to rebuild the pool of a copy.
+    num_threads: Option<usize>,
     pool: Option<rayon::ThreadPool>,
+    /// The actions of a step as f64, kept between steps (num_envs x action_dim).
+    actions: Vec<f64>,
+    outputs: Outputs,
 }
+
+/// The arrays `step_into` writes in place, created once per batch.
+struct Outputs {
+    /// (num_envs, obs_dim) float32.
+    obs: Py<PyArray2<f32>>,
+    /// (VALUE_ROWS.len(), num_envs) float64: one row per name of [`VALUE_ROWS`].
+    values: Py<PyArray2<f64>>,
+    /// (FLAG_ROWS.len(), num_envs) bool: one row per name of [`FLAG_ROWS`].
+    flags: Py<PyArray2<bool>>,
+    /// (num_envs,) int8 termination codes.
+    termination: Py<PyArray1<i8>>,
+    /// (num_envs, cycle metrics): the completed cycle's metrics, NaN where none.
+    cycle: Py<PyArray2<f64>>,
+    /// (num_envs, obs_dim) float32: the final observation of an episode that
+    /// SAME_STEP reset.
+    final_obs: Py<PyArray2<f32>>,
+}
+
+/// The rows of `outputs["values"]`.
+pub(crate) const VALUE_ROWS: [&str; 8] =
+    ["reward", "tracking", "effort", "seating", "failure_penalty", "lift", "reference", "command"];
+/// The rows of `outputs["flags"]`: `stepped` is false for a task that the
+/// step reset (NEXT_STEP) or left alone (its episode ended, no autoreset).
+pub(crate) const FLAG_ROWS: [&str; 5] = ["terminated", "truncated", "stepped", "cycle", "final"];
 
 const TERMINATION_NONE: i8 = 0;
 pub(crate) const TERMINATION_LIFT_ERROR: i8 = 1;
 pub(crate) const TERMINATION_NUMERICAL_FAILURE: i8 = 2;
+
+impl Outputs {
+    fn new(py: Python<'_>, n: usize, obs_dim: usize) -> Self {
+        Self {
+            obs: PyArray2::zeros(py, (n, obs_dim), false).unbind(),
+            values: PyArray2::zeros(py, (VALUE_ROWS.len(), n), false).unbind(),
+            flags: PyArray2::from_owned_array(py, Array2::from_elem((FLAG_ROWS.len(), n), false)).unbind(),
+            termination: PyArray1::zeros(py, n, false).unbind(),
+            cycle: PyArray2::from_owned_array(py, Array2::from_elem((n, CycleMetrics::NAMES.len()), f64::NAN)).unbind(),
+            final_obs: PyArray2::zeros(py, (n, obs_dim), false).unbind(),
+        }
+    }
+}
 
 impl TaskBatch {
     fn obs_dim(&self) -> usize {
@@ -69,7 +113,7 @@ impl TaskBatch {
         py: Python<'_>,
         f: impl Fn(usize, &mut Task, &mut bool) -> Result<R, Error> + Send + Sync,
     ) -> PyResult<Vec<R>> {
-        let (tasks, flags) = (&mut self.tasks, &mut self.needs_reset);
+        let (tasks, flags) = (&mut self.tasks, &mut self.ended);
         let pool = self.pool.as_ref().filter(|pool| tasks.len() >= 4 * pool.current_num_threads());
         detached(py, move || match pool {
             Some(pool) => pool.install(|| {
@@ -86,8 +130,24 @@ impl TaskBatch {
     /// "next_step" or "same_step"; `num_threads` None uses every core.
     #[new]
     #[pyo3(signature = (configs, autoreset, num_threads=None))]
-    fn new(configs: Vec<String>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
-        guarded("TaskBatch()", || Self::build(configs, autoreset, num_threads))
+    fn new(py: Python<'_>, configs: Vec<String>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
+        guarded("TaskBatch()", || {
+            if configs.is_empty() || configs.len() > MAX_ENVS {
+                let n = configs.len();
+                return Err(invalid_input(
+                    "num_envs",
+                    Value::Number(n as f64),
+                    "in [1, 65536]",
+                    format!("num_envs must be in [1, {MAX_ENVS}], got {n}"),
+                ));
+            }
+            let tasks = configs
+                .iter()
+                .map(|c| TaskConfig::from_json(c).and_then(Task::new))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(to_py)?;
+            Self::build(py, tasks, autoreset, num_threads)
+        })
     }
 
     #[getter]
@@ -118,6 +178,29 @@ impl TaskBatch {
     fn cycles(&self) -> PyResult<Vec<u64>> {
         guarded("TaskBatch.cycles", || Ok(self.tasks.iter().map(Task::cycles).collect()))
     }
+    /// Per environment, whether its episode ended (and, without autoreset,
+    /// waits for a reset).
+    #[getter]
+    fn ended(&self) -> PyResult<Vec<bool>> {
+        guarded("TaskBatch.ended", || Ok(self.ended.clone()))
+    }
+    /// The arrays that `step_into` writes in place: `obs`, `values` (rows
+    /// `VALUE_ROWS`), `flags` (rows `FLAG_ROWS`), `termination`, `cycle` and
+    /// `final_obs`; the same arrays for the life of the batch.
+    #[getter]
+    fn outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guarded("TaskBatch.outputs", || {
+            let out = PyDict::new(py);
+            let o = &self.outputs;
+            out.set_item("obs", o.obs.bind(py))?;
+            out.set_item("values", o.values.bind(py))?;
+            out.set_item("flags", o.flags.bind(py))?;
+            out.set_item("termination", o.termination.bind(py))?;
+            out.set_item("cycle", o.cycle.bind(py))?;
+            out.set_item("final_obs", o.final_obs.bind(py))?;
+            Ok(out)
+        })
+    }
     /// The true (possibly randomized) plant parameters of each environment's episode.
     fn true_params(&self) -> PyResult<Vec<BTreeMap<&'static str, f64>>> {
         guarded("TaskBatch.true_params", || Ok(self.tasks.iter().map(|t| params_map(t.sim().params())).collect()))
@@ -131,8 +214,9 @@ impl TaskBatch {
     }
 
     /// Resets the environments whose `mask` entry is true (all when None);
-    /// `seeds[i]` None continues environment i's seed stream. Returns the
-    /// observations of every environment.
+    /// `seeds[i]` None continues environment i's seed stream. Every masked
+    /// environment's episode is built before any starts, so an error resets
+    /// none. Returns the observations of every environment.
     #[pyo3(signature = (seeds, mask=None))]
     fn reset<'py>(
         &mut self,
@@ -142,17 +226,24 @@ impl TaskBatch {
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         guarded("TaskBatch.reset", || {
             let n = self.tasks.len();
-            if seeds.len() != n || mask.as_ref().is_some_and(|m| m.len() != n) {
-                return Err(InvalidInputError::new_err(format!("seeds and mask need one entry per environment ({n})")));
+            for (name, length) in [("seeds", Some(seeds.len())), ("mask", mask.as_ref().map(Vec::len))] {
+                if let Some(length) = length.filter(|&l| l != n) {
+                    return Err(invalid_input(
+                        name,
+                        Value::Number(length as f64),
+                        "one entry per environment",
+                        format!("{name} needs one entry per environment ({n}), got {length}"),
+                    ));
+                }
             }
             let mask = mask.unwrap_or_else(|| vec![true; n]);
-            self.for_each(py, |i, task, needs_reset| {
-                if mask[i] {
-                    *needs_reset = false;
-                    task.reset(seeds[i])?;
+            let episodes = self.for_each(py, |i, task, _| mask[i].then(|| task.next_episode(seeds[i])).transpose())?;
+            for ((task, ended), episode) in self.tasks.iter_mut().zip(&mut self.ended).zip(episodes) {
+                if let Some(episode) = episode {
+                    task.begin(episode);
+                    *ended = false;
                 }
-                Ok(())
-            })?;
+            }
             Ok(self.observations().into_pyarray(py))
         })
     }
@@ -162,161 +253,270 @@ impl TaskBatch {
     fn step_one<'py>(&mut self, py: Python<'py>, action: Vec<f64>) -> PyResult<SingleStep<'py>> {
         guarded("TaskBatch.step_one", || {
             if self.tasks.len() != 1 || self.autoreset != Autoreset::Disabled {
-                return Err(InvalidInputError::new_err("step_one needs a batch of one environment without autoreset"));
+                return Err(invalid_input(
+                    "step_one",
+                    Value::None,
+                    "a batch of one environment without autoreset",
+                    "step_one needs a batch of one environment without autoreset".into(),
+                ));
             }
             let task = &mut self.tasks[0];
             let o = detached(py, || task.step(&action))?;
             let obs = PyArray1::from_slice(py, task.observation());
-            let values = [o.tracking, o.effort, o.seating, o.lift, o.reference, o.command];
+            let values = [o.tracking, o.effort, o.seating, o.failure, o.lift, o.reference, o.command];
             let cycle = o.completed_cycle.map(|c| c.to_array());
             let (code, message) = termination_code(o.terminated);
             Ok((obs, o.reward, code != TERMINATION_NONE, o.truncated, values, cycle, code, message))
         })
     }
 
-    /// Steps every environment with its row of `actions` (shape
-    /// num_envs x action_dim). Returns a dict of arrays, one entry per
-    /// environment: obs, reward, terminated, truncated, the reward terms,
-    /// lift/reference/command, cycle metrics with their mask, termination
-    /// codes and messages, and the autoreset mask / final observations.
-    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
-        guarded("TaskBatch.step", || self.step_all(py, actions))
+    /// Steps every environment with its row of `actions` (float32 or float64,
+    /// num_envs x action_dim) and writes the results into `outputs` in place.
+    /// Every action is checked before any environment steps, so an error
+    /// changes none. Returns whether any cycle completed, any episode
+    /// terminated, any was reset by SAME_STEP, and the failure messages
+    /// (None when no episode failed).
+    fn step_into(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<StepSummary> {
+        guarded("TaskBatch.step_into", || self.step_all(py, actions))
+    }
+
+    /// Pickling: every task's snapshot (its complete state), not a replay.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, BatchState<'py>)> {
+        guarded("TaskBatch.__reduce__", || {
+            let restore = py.import("fvvha_gym._core")?.getattr("_restore_batch")?;
+            let snapshots = self.tasks.iter().map(|t| PyBytes::new(py, &t.snapshot())).collect();
+            Ok((restore, (snapshots, self.autoreset.name(), self.num_threads, self.ended.clone())))
+        })
+    }
+
+    /// A copy that continues exactly as this batch (the tasks cloned).
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        guarded("TaskBatch.__deepcopy__", || {
+            let mut copy = Self::build(py, self.tasks.clone(), self.autoreset.name(), self.num_threads)?;
+            copy.ended.clone_from(&self.ended);
+            Ok(copy)
+        })
+    }
+}
+
+/// What `TaskBatch.__reduce__` passes to [`restore_batch`].
+type BatchState<'py> = (Vec<Bound<'py, PyBytes>>, &'static str, Option<usize>, Vec<bool>);
+
+/// Unpickles a batch from its tasks' snapshots; reads no files.
+#[pyfunction]
+#[pyo3(name = "_restore_batch")]
+pub(crate) fn restore_batch(
+    py: Python<'_>,
+    snapshots: Vec<Bound<'_, PyBytes>>,
+    autoreset: &str,
+    num_threads: Option<usize>,
+    ended: Vec<bool>,
+) -> PyResult<TaskBatch> {
+    guarded("_restore_batch", || {
+        if snapshots.is_empty() || snapshots.len() > MAX_ENVS || ended.len() != snapshots.len() {
+            return Err(to_py(Error::Snapshot { message: "the batch state is incomplete".into() }));
+        }
+        let tasks =
+            snapshots.iter().map(|s| Task::from_snapshot(s.as_bytes())).collect::<Result<Vec<_>, _>>().map_err(to_py)?;
+        let mut batch = TaskBatch::build(py, tasks, autoreset, num_threads)?;
+        batch.ended = ended;
+        Ok(batch)
+    })
+}
+
+impl Autoreset {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Disabled => "disabled",
+            Self::NextStep => "next_step",
+            Self::SameStep => "same_step",
+        }
     }
 }
 
 impl TaskBatch {
-    fn build(configs: Vec<String>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
-        if configs.is_empty() || configs.len() > MAX_ENVS {
-            return Err(InvalidInputError::new_err(format!(
-                "num_envs must be in [1, {MAX_ENVS}], got {}",
-                configs.len()
-            )));
-        }
-        let autoreset = match autoreset {
-            "disabled" => Autoreset::Disabled,
-            "next_step" => Autoreset::NextStep,
-            "same_step" => Autoreset::SameStep,
-            other => {
-                return Err(InvalidInputError::new_err(format!(
-                    "autoreset must be \"disabled\", \"next_step\" or \"same_step\", not {other:?}"
-                )))
-            }
-        };
+    fn build(py: Python<'_>, tasks: Vec<Task>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
+        let autoreset = [Autoreset::Disabled, Autoreset::NextStep, Autoreset::SameStep]
+            .into_iter()
+            .find(|mode| mode.name() == autoreset)
+            .ok_or_else(|| {
+                invalid_input(
+                    "autoreset",
+                    Value::Text(autoreset.to_string()),
+                    "\"disabled\", \"next_step\" or \"same_step\"",
+                    format!("autoreset must be \"disabled\", \"next_step\" or \"same_step\", not {autoreset:?}"),
+                )
+            })?;
         let pool = match num_threads {
             Some(n) if n == 0 || n > MAX_THREADS => {
-                return Err(InvalidInputError::new_err(format!("num_threads must be in [1, {MAX_THREADS}], got {n}")))
+                return Err(invalid_input(
+                    "num_threads",
+                    Value::Number(n as f64),
+                    "in [1, 1024]",
+                    format!("num_threads must be in [1, {MAX_THREADS}], got {n}"),
+                ))
             }
             Some(1) => None,
             Some(n) => Some(n),
             None => (rayon::current_num_threads() > 1).then(|| rayon::current_num_threads().min(MAX_THREADS)),
         };
-        let tasks = configs
-            .iter()
-            .map(|c| TaskConfig::from_json(c).and_then(Task::new))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(to_py)?;
         if tasks.iter().any(|t| t.obs_dim() != tasks[0].obs_dim() || t.action_dim() != tasks[0].action_dim()) {
-            return Err(InvalidInputError::new_err("all environments of a batch need the same action_mode"));
+            return Err(to_py(Error::IncompatibleOptions {
+                fields: "action_mode",
+                reason: "all environments of a batch need the same action_mode".into(),
+            }));
         }
         let pool = pool
             .map(|n| rayon::ThreadPoolBuilder::new().num_threads(n).build())
             .transpose()
             .map_err(|e| PyRuntimeError::new_err(format!("could not start the thread pool: {e}")))?;
-        Ok(Self { needs_reset: vec![false; tasks.len()], tasks, autoreset, pool })
+        let (n, obs_dim, action_dim) = (tasks.len(), tasks[0].obs_dim(), tasks[0].action_dim());
+        Ok(Self {
+            ended: vec![false; n],
+            actions: vec![0.0; n * action_dim],
+            outputs: Outputs::new(py, n, obs_dim),
+            tasks,
+            autoreset,
+            num_threads,
+            pool,
+        })
     }
 
-    fn step_all<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
+    /// Copies `actions` (float32 or float64, num_envs x action_dim) into the
+    /// batch's action buffer and checks every row, before anything steps.
+    fn read_actions(&mut self, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = self.tasks.len();
-        let actions = actions.as_array();
-        let shape = actions.shape();
         let action_dim = self.tasks[0].action_dim();
-        if shape != [n, action_dim] {
-            return Err(InvalidInputError::new_err(format!(
-                "action has shape {shape:?}, expected [{n}, {action_dim}] (num_envs x action_dim)"
-            )));
-        }
-        let rows: Vec<Vec<f64>> = actions.rows().into_iter().map(|r| r.to_vec()).collect();
-        for (i, (task, a)) in self.tasks.iter().zip(&rows).enumerate() {
-            task.check_action(a).map_err(|e| InvalidInputError::new_err(format!("environment {i}: {e}")))?;
-        }
-        let autoreset = self.autoreset;
-        let d = self.obs_dim();
-        let results = self.for_each(py, |i, task, needs_reset| {
-            if *needs_reset {
-                *needs_reset = false;
-                task.reset(None)?;
-                return Ok((None, None)); // the NEXT_STEP reset step
+        let shape_error = |shape: String| {
+            invalid_input(
+                "action",
+                Value::Text(shape.clone()),
+                "an array of shape (num_envs, action_dim)",
+                format!("action has shape {shape}, expected [{n}, {action_dim}] (num_envs x action_dim)"),
+            )
+        };
+        if let Ok(array) = actions.extract::<PyReadonlyArray2<'_, f64>>() {
+            let view = array.as_array();
+            if view.shape() != [n, action_dim] {
+                return Err(shape_error(format!("{:?}", view.shape())));
             }
-            let outcome = task.step(&rows[i])?;
+            self.actions.iter_mut().zip(view.iter()).for_each(|(a, &v)| *a = v);
+        } else if let Ok(array) = actions.extract::<PyReadonlyArray2<'_, f32>>() {
+            let view = array.as_array();
+            if view.shape() != [n, action_dim] {
+                return Err(shape_error(format!("{:?}", view.shape())));
+            }
+            self.actions.iter_mut().zip(view.iter()).for_each(|(a, &v)| *a = v.into());
+        } else {
+            return Err(invalid_input(
+                "action",
+                Value::None,
+                "a 2-d float32 or float64 array",
+                "action must be a 2-d float32 or float64 array".into(),
+            ));
+        }
+        for (i, (task, row)) in self.tasks.iter().zip(self.actions.chunks_exact(action_dim)).enumerate() {
+            if let Err(Error::InvalidInput { value, allowed, .. }) = task.check_action(row) {
+                return Err(invalid_input(
+                    &format!("action[{i}]"),
+                    Value::Number(value),
+                    allowed,
+                    format!("environment {i}: invalid input `action` = {value}: must be {allowed}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn step_all(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<StepSummary> {
+        self.read_actions(actions)?;
+        let autoreset = self.autoreset;
+        // NEXT_STEP: the step after an episode ended starts the next one;
+        // all are built before any starts (see `reset`).
+        let restarting: Vec<bool> =
+            self.ended.iter().map(|&ended| ended && autoreset == Autoreset::NextStep).collect();
+        if restarting.contains(&true) {
+            let episodes = self.for_each(py, |i, task, _| restarting[i].then(|| task.next_episode(None)).transpose())?;
+            for ((task, ended), episode) in self.tasks.iter_mut().zip(&mut self.ended).zip(episodes) {
+                if let Some(episode) = episode {
+                    task.begin(episode);
+                    *ended = false;
+                }
+            }
+        }
+        let action_dim = self.tasks[0].action_dim();
+        let actions = std::mem::take(&mut self.actions);
+        let results = self.for_each(py, |i, task, ended| {
+            if restarting[i] || *ended {
+                return Ok(None);
+            }
+            let outcome = task.step(&actions[i * action_dim..(i + 1) * action_dim])?;
             let done = outcome.terminated.is_some() || outcome.truncated;
             let mut final_obs = None;
-            if done && autoreset == Autoreset::NextStep {
-                *needs_reset = true;
-            } else if done && autoreset == Autoreset::SameStep {
+            if done && autoreset == Autoreset::SameStep {
                 final_obs = Some(task.observation().to_vec());
                 task.reset(None)?;
+            } else if done {
+                *ended = true;
             }
-            Ok((Some(outcome), final_obs))
-        })?;
+            Ok(Some((outcome, final_obs)))
+        });
+        self.actions = actions;
+        self.write_outputs(py, results?)
+    }
 
-        let f64s = || Array1::<f64>::zeros(n);
-        let bools = || Array1::<bool>::from_elem(n, false);
-        let (mut reward, mut tracking, mut effort, mut seating) = (f64s(), f64s(), f64s(), f64s());
-        let (mut lift, mut reference, mut command) = (f64s(), f64s(), f64s());
-        let (mut terminated, mut truncated, mut was_reset, mut cycle_mask, mut final_mask) =
-            (bools(), bools(), bools(), bools(), bools());
-        let mut codes = Array1::<i8>::zeros(n);
-        let mut cycle = Array2::<f64>::from_elem((n, CycleMetrics::NAMES.len()), f64::NAN);
-        let mut final_obs = Array2::<f32>::zeros((n, d));
-        let mut messages: Vec<Option<String>> = vec![None; n];
-        for (i, (row, last)) in results.into_iter().enumerate() {
-            if let Some(last) = last {
-                final_mask[i] = true;
-                final_obs.row_mut(i).iter_mut().zip(last).for_each(|(o, v)| *o = v);
-            }
-            let Some(o) = row else {
-                was_reset[i] = true;
+    /// Writes a step's results into the output arrays.
+    fn write_outputs(
+        &mut self,
+        py: Python<'_>,
+        results: Vec<Option<(fvvha_plant::task::StepOutcome, Option<Vec<f32>>)>>,
+    ) -> PyResult<StepSummary> {
+        let o = &self.outputs;
+        let (mut obs, mut values, mut flags) = (o.obs.bind(py).readwrite(), o.values.bind(py).readwrite(), o.flags.bind(py).readwrite());
+        let (mut codes, mut cycle, mut final_obs) =
+            (o.termination.bind(py).readwrite(), o.cycle.bind(py).readwrite(), o.final_obs.bind(py).readwrite());
+        let (mut obs, mut values, mut flags) = (obs.as_array_mut(), values.as_array_mut(), flags.as_array_mut());
+        let (mut codes, mut cycle, mut final_obs) = (codes.as_array_mut(), cycle.as_array_mut(), final_obs.as_array_mut());
+        let (mut any_cycle, mut any_terminated, mut any_final) = (false, false, false);
+        let mut failures: Option<Vec<Option<String>>> = None;
+        let n = self.tasks.len();
+        for (i, (task, result)) in self.tasks.iter().zip(results).enumerate() {
+            obs.row_mut(i).iter_mut().zip(task.observation()).for_each(|(o, &v)| *o = v);
+            let Some((outcome, last)) = result else {
+                values.column_mut(i).fill(0.0);
+                flags.column_mut(i).fill(false);
+                codes[i] = TERMINATION_NONE;
+                cycle.row_mut(i).fill(f64::NAN);
                 continue;
             };
-            (reward[i], tracking[i], effort[i], seating[i]) = (o.reward, o.tracking, o.effort, o.seating);
-            (lift[i], reference[i], command[i]) = (o.lift, o.reference, o.command);
-            truncated[i] = o.truncated;
-            terminated[i] = o.terminated.is_some();
-            (codes[i], messages[i]) = termination_code(o.terminated);
-            if let Some(c) = o.completed_cycle {
-                cycle_mask[i] = true;
-                cycle.row_mut(i).iter_mut().zip(c.to_array()).for_each(|(o, v)| *o = v);
+            let o = &outcome;
+            let row = [o.reward, o.tracking, o.effort, o.seating, o.failure, o.lift, o.reference, o.command];
+            values.column_mut(i).iter_mut().zip(row).for_each(|(v, x)| *v = x);
+            let (code, message) = termination_code(outcome.terminated);
+            let completed = outcome.completed_cycle.map(|c| c.to_array());
+            let step_flags = [code != TERMINATION_NONE, outcome.truncated, true, completed.is_some(), last.is_some()];
+            flags.column_mut(i).iter_mut().zip(step_flags).for_each(|(f, x)| *f = x);
+            codes[i] = code;
+            match completed {
+                Some(metrics) => cycle.row_mut(i).iter_mut().zip(metrics).for_each(|(c, x)| *c = x),
+                None => cycle.row_mut(i).fill(f64::NAN),
             }
+            if let Some(last) = last {
+                final_obs.row_mut(i).iter_mut().zip(last).for_each(|(o, v)| *o = v);
+            }
+            if message.is_some() {
+                failures.get_or_insert_with(|| vec![None; n])[i] = message;
+            }
+            (any_cycle, any_terminated, any_final) =
+                (any_cycle || completed.is_some(), any_terminated || code != TERMINATION_NONE, any_final || step_flags[4]);
         }
-        let out = PyDict::new(py);
-        out.set_item("obs", self.observations().into_pyarray(py))?;
-        for (key, values) in [
-            ("reward", reward),
-            ("tracking", tracking),
-            ("effort", effort),
-            ("seating", seating),
-            ("lift", lift),
-            ("reference", reference),
-            ("command", command),
-        ] {
-            out.set_item(key, values.into_pyarray(py))?;
-        }
-        for (key, values) in [
-            ("terminated", terminated),
-            ("truncated", truncated),
-            ("was_reset", was_reset),
-            ("cycle_mask", cycle_mask),
-            ("final_mask", final_mask),
-        ] {
-            out.set_item(key, values.into_pyarray(py))?;
-        }
-        out.set_item("termination", codes.into_pyarray(py))?;
-        out.set_item("cycle", cycle.into_pyarray(py))?;
-        out.set_item("final_obs", final_obs.into_pyarray(py))?;
-        out.set_item("failure", messages)?;
-        Ok(out)
+        Ok((any_cycle, any_terminated, any_final, failures))
     }
 }
+
+/// What `TaskBatch.step_into` returns: whether any cycle completed, any
+/// episode terminated, any was reset by SAME_STEP, and the failure messages.
+type StepSummary = (bool, bool, bool, Option<Vec<Option<String>>>);
 
 /// The termination as a code for Python and, for a numerical failure, its message.
 pub(crate) fn termination_code(termination: Option<Termination>) -> (i8, Option<String>) {
@@ -328,14 +528,14 @@ pub(crate) fn termination_code(termination: Option<Termination>) -> (i8, Option<
 }
 
 /// What `TaskBatch.step_one` returns: obs, reward, terminated, truncated,
-/// (tracking, effort, seating, lift, reference, command), the completed
+/// (tracking, effort, seating, failure, lift, reference, command), the completed
 /// cycle's metrics, the termination code and a failure message.
 type SingleStep<'py> = (
     Bound<'py, PyArray1<f32>>,
     f64,
     bool,
     bool,
-    [f64; 6],
+    [f64; 7],
     Option<[f64; CycleMetrics::NAMES.len()]>,
     i8,
     Option<String>,

@@ -10,6 +10,8 @@ use fvvha_plant::{Error, PolicyError};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+use pyo3::PyTypeInfo;
 
 create_exception!(
     _core,
@@ -28,6 +30,77 @@ create_exception!(
     "A policy file is missing, truncated, altered or inconsistent (shapes, non-finite weights)."
 );
 
+create_exception!(_core, SnapshotError, PyValueError, "A pickled environment state is truncated, altered or of another version.");
+
+/// The attributes every exception of this module carries (None where they do
+/// not apply): `field` (the argument, parameter or configuration entry),
+/// `fields` (all of them, for a constraint between several), `value`,
+/// `allowed` and `path` (of a file).
+pub(crate) const ERROR_ATTRIBUTES: [&str; 5] = ["field", "fields", "value", "allowed", "path"];
+
+/// An offending value as Python sees it.
+pub(crate) enum Value {
+    None,
+    Number(f64),
+    Text(String),
+    Pair(f64, f64),
+}
+
+/// What an error names, set as attributes on its Python exception.
+#[derive(Default)]
+pub(crate) struct Details {
+    pub fields: Vec<String>,
+    pub value: Option<Value>,
+    pub allowed: Option<String>,
+    pub path: Option<String>,
+}
+
+impl Details {
+    pub(crate) fn field(field: impl Into<String>, value: Value, allowed: impl Into<String>) -> Self {
+        Self { fields: vec![field.into()], value: Some(value), allowed: Some(allowed.into()), path: None }
+    }
+    fn fields(fields: &str, allowed: impl Into<String>) -> Self {
+        Self { fields: fields.split(", ").map(String::from).collect(), allowed: Some(allowed.into()), ..Self::default() }
+    }
+    fn path(path: &str) -> Self {
+        Self { path: Some(path.to_string()), ..Self::default() }
+    }
+}
+
+/// The exception `T` with `message` and the attributes of `details`.
+pub(crate) fn raise<T: PyTypeInfo>(message: String, details: Details) -> PyErr {
+    Python::attach(|py| {
+        let error = PyErr::new::<T, _>(message);
+        let exception = error.value(py);
+        let value = match details.value {
+            None | Some(Value::None) => py.None(),
+            Some(Value::Number(v)) => v.into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
+            Some(Value::Text(v)) => v.into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
+            Some(Value::Pair(a, b)) => (a, b).into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
+        };
+        let fields = PyTuple::new(py, &details.fields).map(|t| t.into_any().unbind()).unwrap_or_else(|_| py.None());
+        let attributes = [
+            ("field", details.fields.first().map(|f| f.into_pyobject(py).map(|f| f.into_any().unbind())).transpose()),
+            ("fields", Ok(Some(fields))),
+            ("value", Ok(Some(value))),
+            ("allowed", details.allowed.map(|a| a.into_pyobject(py).map(|a| a.into_any().unbind())).transpose()),
+            ("path", details.path.map(|p| p.into_pyobject(py).map(|p| p.into_any().unbind())).transpose()),
+        ];
+        for (name, attribute) in attributes {
+            let attribute = attribute.ok().flatten().unwrap_or_else(|| py.None());
+            // Setting an attribute on a fresh exception cannot fail; if it did,
+            // the exception would still carry its message.
+            let _ = exception.setattr(name, attribute);
+        }
+        error
+    })
+}
+
+/// `InvalidInputError` naming `field`, its `value` and what is `allowed`.
+pub(crate) fn invalid_input(field: &str, value: Value, allowed: &str, message: String) -> PyErr {
+    raise::<InvalidInputError>(message, Details::field(field, value, allowed))
+}
+
 /// A core error as the Python exception of its kind.
 pub(crate) trait IntoPyErr {
     fn into_py_err(self) -> PyErr;
@@ -45,18 +118,54 @@ impl IntoPyErr for PolicyError {
     }
 }
 
+/// The field a serde message names ("unknown field `x`", "missing field `x`").
+fn serde_field(message: &str) -> Option<String> {
+    let rest = message.split_once(" field `")?.1;
+    Some(rest.split_once('`')?.0.to_string())
+}
+
 pub(crate) fn to_py(error: Error) -> PyErr {
     let message = error.to_string();
     match error {
-        Error::InvalidParameter { .. } | Error::InconsistentParameters { .. } | Error::UnknownParameter(_) => {
-            InvalidParameterError::new_err(message)
+        Error::InvalidParameter { field, value, allowed } => {
+            raise::<InvalidParameterError>(message, Details::field(field, Value::Number(value), allowed))
         }
-        Error::InvalidInput { .. } | Error::InvalidChoice { .. } | Error::Config(_) => {
-            InvalidInputError::new_err(message)
+        Error::InconsistentParameters { fields, reason } => {
+            raise::<InvalidParameterError>(message, Details::fields(fields, reason))
         }
-        Error::ParameterFile { .. } => ParameterFileError::new_err(message),
-        Error::GainFile { .. } => GainFileError::new_err(message),
-        Error::NumericalFailure { .. } => NumericalFailureError::new_err(message),
+        Error::UnknownParameter { field } => raise::<InvalidParameterError>(
+            message,
+            Details::field(field, Value::None, "a name of fvvha_gym.parameter_info()"),
+        ),
+        Error::InvalidInput { name, value, allowed } => {
+            raise::<InvalidInputError>(message, Details::field(name, Value::Number(value), allowed))
+        }
+        Error::InvalidChoice { name, value, allowed } => {
+            raise::<InvalidInputError>(message, Details::field(name, Value::Text(value), allowed))
+        }
+        Error::ConfigSyntax { message: parser } => {
+            let fields = serde_field(&parser).into_iter().collect();
+            raise::<InvalidInputError>(message, Details { fields, ..Details::default() })
+        }
+        Error::IncompatibleOptions { fields, reason } => raise::<InvalidInputError>(message, Details::fields(fields, reason)),
+        Error::InvalidRange { field, low, high, allowed } => raise::<InvalidInputError>(
+            message,
+            Details::field(format!("randomize.{field}"), Value::Pair(low, high), allowed),
+        ),
+        Error::InfeasibleRandomization { fields, corner, reason } => raise::<InvalidInputError>(
+            message,
+            Details {
+                fields: fields.iter().map(|f| format!("randomize.{f}")).collect(),
+                value: Some(Value::Text(corner)),
+                allowed: Some(reason),
+                path: None,
+            },
+        ),
+        Error::ParameterFile { path, .. } => raise::<ParameterFileError>(message, Details::path(&path)),
+        Error::GainFile { path, .. } => raise::<GainFileError>(message, Details::path(&path)),
+        Error::NumericalFailure { .. } => raise::<NumericalFailureError>(message, Details::default()),
+        Error::Snapshot { .. } => raise::<SnapshotError>(message, Details::default()),
+        _ => raise::<InvalidInputError>(message, Details::default()),
     }
 }
 
@@ -65,13 +174,24 @@ pub(crate) fn policy_to_py(error: PolicyError) -> PyErr {
     let message = error.to_string();
     match error {
         PolicyError::Task(error) => to_py(error),
-        PolicyError::ObservationLength { .. }
-        | PolicyError::NonFiniteObservation { .. }
-        | PolicyError::TaskMismatch { .. } => InvalidInputError::new_err(message),
-        PolicyError::NonFiniteAction { .. } | PolicyError::EpisodeFailed { .. } => {
-            NumericalFailureError::new_err(message)
+        PolicyError::ObservationLength { expected, found } => raise::<InvalidInputError>(
+            message,
+            Details::field("obs", Value::Number(found as f64), format!("{expected} entries")),
+        ),
+        PolicyError::NonFiniteObservation { name, value, .. } => {
+            raise::<InvalidInputError>(message, Details::field(format!("obs.{name}"), Value::Number(value), "finite"))
         }
-        _ => PolicyFileError::new_err(message),
+        PolicyError::TaskMismatch { .. } => raise::<InvalidInputError>(message, Details::default()),
+        PolicyError::NonFiniteAction { .. } | PolicyError::EpisodeFailed { .. } => {
+            raise::<NumericalFailureError>(message, Details::default())
+        }
+        PolicyError::Io { path, .. }
+        | PolicyError::Container { path, .. }
+        | PolicyError::Metadata { path, .. }
+        | PolicyError::MissingTensor { path, .. }
+        | PolicyError::TensorShape { path, .. }
+        | PolicyError::TensorValue { path, .. } => raise::<PolicyFileError>(message, Details::path(&path)),
+        _ => raise::<PolicyFileError>(message, Details::default()),
     }
 }
 

@@ -20,10 +20,10 @@ use fvvha_plant::closed_loop::metrics::CycleMetrics;
 use fvvha_plant::task::OBS_BOUND;
 use pyo3::prelude::*;
 
-use batch::{TaskBatch, TERMINATION_LIFT_ERROR, TERMINATION_NUMERICAL_FAILURE};
+use batch::{restore_batch, TaskBatch, FLAG_ROWS, VALUE_ROWS, TERMINATION_LIFT_ERROR, TERMINATION_NUMERICAL_FAILURE};
 use errors::{
     inject_panic, GainFileError, InternalError, InvalidInputError, InvalidParameterError, NumericalFailureError,
-    ParameterFileError, PolicyFileError,
+    ParameterFileError, PolicyFileError, SnapshotError, ERROR_ATTRIBUTES,
 };
 use params::{
     default_params, load_gains, load_params, parameter_info, plant_rhs, sensors, shipped_gains, validate_params,
@@ -48,13 +48,25 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plant_rhs, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(inject_panic, m)?)?;
-    m.add("InvalidParameterError", py.get_type::<InvalidParameterError>())?;
-    m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;
-    m.add("ParameterFileError", py.get_type::<ParameterFileError>())?;
-    m.add("GainFileError", py.get_type::<GainFileError>())?;
-    m.add("NumericalFailureError", py.get_type::<NumericalFailureError>())?;
-    m.add("PolicyFileError", py.get_type::<PolicyFileError>())?;
-    m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add_function(wrap_pyfunction!(restore_batch, m)?)?;
+    m.add("VALUE_ROWS", VALUE_ROWS.to_vec())?;
+    m.add("FLAG_ROWS", FLAG_ROWS.to_vec())?;
+    for (name, class) in [
+        ("InvalidParameterError", py.get_type::<InvalidParameterError>()),
+        ("InvalidInputError", py.get_type::<InvalidInputError>()),
+        ("ParameterFileError", py.get_type::<ParameterFileError>()),
+        ("GainFileError", py.get_type::<GainFileError>()),
+        ("NumericalFailureError", py.get_type::<NumericalFailureError>()),
+        ("PolicyFileError", py.get_type::<PolicyFileError>()),
+        ("SnapshotError", py.get_type::<SnapshotError>()),
+        ("InternalError", py.get_type::<InternalError>()),
+    ] {
+        // Every instance answers every attribute: None unless it was raised naming it.
+        for attribute in ERROR_ATTRIBUTES {
+            class.setattr(attribute, py.None())?;
+        }
+        m.add(name, class)?;
+    }
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("OBS_BOUND", OBS_BOUND)?;
     m.add("CYCLE_METRIC_NAMES", CycleMetrics::NAMES.to_vec())?;

@@ -9,7 +9,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{guarded, to_py, InvalidInputError};
+use crate::errors::{guarded, invalid_input, to_py, Value};
 
 pub(crate) fn params_map(p: &Params) -> BTreeMap<&'static str, f64> {
     FIELDS.iter().map(|f| f.name).zip(p.values()).collect()
@@ -118,7 +118,7 @@ pub(crate) fn plant_rhs<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     guarded("plant_rhs", || {
         if let Some(bad) = state.iter().chain([&valve_opening]).find(|v| !v.is_finite()) {
-            return Err(InvalidInputError::new_err(format!("plant_rhs inputs must be finite, got {bad}")));
+            return Err(invalid_input("state", Value::Number(*bad), "finite", format!("plant_rhs inputs must be finite, got {bad}")));
         }
         let model = params_from(params).and_then(Model::new).map_err(to_py)?;
         let rate = fvvha_plant::plant_rhs(&PlantState::from_array(&state), valve_opening, &model);

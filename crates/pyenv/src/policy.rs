@@ -1,11 +1,11 @@
 //! `NativePolicy`: an exported policy evaluated in Rust.
 
 use fvvha_plant::{Policy, PolicyError};
-use numpy::ndarray::Array2;
+use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use crate::errors::{detached, guarded, policy_to_py, InvalidInputError};
+use crate::errors::{detached, guarded, invalid_input, policy_to_py, Value};
 
 /// An exported policy (`python -m agents.export`), evaluated in Rust.
 #[pyclass(module = "fvvha_gym._core")]
@@ -62,36 +62,52 @@ impl NativePolicy {
         guarded("NativePolicy.layer_sizes", || Ok(self.policy.layer_sizes()))
     }
 
-    /// The actions of a batch of raw observations (rows), with the GIL released.
-    fn predict<'py>(
+    /// The actions of a batch of raw observations (rows, float32 or float64,
+    /// read in place), with the GIL released; float64 actions.
+    fn predict<'py>(&mut self, py: Python<'py>, observations: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded("NativePolicy.predict", || {
+            if let Ok(observations) = observations.extract::<PyReadonlyArray2<'py, f64>>() {
+                self.predict_rows(py, observations.as_array())
+            } else if let Ok(observations) = observations.extract::<PyReadonlyArray2<'py, f32>>() {
+                self.predict_rows(py, observations.as_array())
+            } else {
+                Err(invalid_input("obs", Value::None, "a 2-d float32 or float64 array", "obs must be a 2-d float32 or float64 array".into()))
+            }
+        })
+    }
+}
+
+impl NativePolicy {
+    fn predict_rows<'py, T: Copy + Into<f64> + Sync>(
         &mut self,
         py: Python<'py>,
-        observations: PyReadonlyArray2<'py, f64>,
+        observations: ArrayView2<'_, T>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        guarded("NativePolicy.predict", || {
-            let (rows, columns) = observations.as_array().dim();
-            let (obs_dim, action_dim) = (self.policy.obs_dim(), self.policy.action_dim());
-            if columns != obs_dim {
-                return Err(policy_to_py(PolicyError::ObservationLength { expected: obs_dim, found: columns }));
-            }
-            let values = observations
-                .as_slice()
-                .map_err(|_| InvalidInputError::new_err("observations must be a C-contiguous float64 array"))?;
-            let policy = &mut self.policy;
-            let actions = detached(py, move || -> Result<_, PolicyError> {
-                let mut actions = Array2::<f64>::zeros((rows, action_dim));
-                for (row, (observation, mut action)) in values.chunks_exact(obs_dim).zip(actions.rows_mut()).enumerate()
-                {
-                    match policy.act(observation) {
-                        Ok(values) => action.iter_mut().zip(values).for_each(|(a, v)| *a = *v),
-                        Err(e) => return Ok(Err((row, e))),
-                    }
+        let (rows, columns) = observations.dim();
+        let (obs_dim, action_dim) = (self.policy.obs_dim(), self.policy.action_dim());
+        if columns != obs_dim {
+            return Err(policy_to_py(PolicyError::ObservationLength { expected: obs_dim, found: columns }));
+        }
+        let policy = &mut self.policy;
+        let actions = detached(py, move || -> Result<_, PolicyError> {
+            let mut actions = Array2::<f64>::zeros((rows, action_dim));
+            let mut row_values = vec![0.0; obs_dim];
+            for (row, (observation, mut action)) in observations.rows().into_iter().zip(actions.rows_mut()).enumerate() {
+                row_values.iter_mut().zip(observation).for_each(|(v, &o)| *v = o.into());
+                match policy.act(&row_values) {
+                    Ok(values) => action.iter_mut().zip(values).for_each(|(a, v)| *a = *v),
+                    Err(e) => return Ok(Err((row, e))),
                 }
-                Ok(Ok(actions))
-            })?;
-            match actions {
-                Ok(actions) => Ok(actions.into_pyarray(py)),
-                Err((row, e)) => Err(InvalidInputError::new_err(format!("observation row {row}: {e}"))),
+            }
+            Ok(Ok(actions))
+        })?;
+        actions.map(|actions| actions.into_pyarray(py)).map_err(|(row, e)| {
+            let message = format!("observation row {row}: {e}");
+            match e {
+                PolicyError::NonFiniteObservation { name, value, .. } => {
+                    invalid_input(&format!("obs.{name}"), Value::Number(value), "finite", message)
+                }
+                _ => invalid_input("obs", Value::None, "finite observations of the policy's length", message),
             }
         })
     }

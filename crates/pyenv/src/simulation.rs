@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::batch::termination_code;
-use crate::errors::{detached, guarded, to_py, InvalidInputError};
+use crate::errors::{detached, guarded, invalid_input, to_py, Value};
 use crate::policy::NativePolicy;
 
 /// The most control ticks of one `simulate` run (2000 s at 50 kHz) and
@@ -53,12 +53,20 @@ fn run_simulation<'py>(
     policy: Option<Policy>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if let Some(cycles) = cycles.filter(|c| !(1..=MAX_CYCLES).contains(c)) {
-        return Err(InvalidInputError::new_err(format!(
-            "cycles must be an integer in [1, {MAX_CYCLES}], got {cycles}"
-        )));
+        return Err(invalid_input(
+            "cycles",
+            Value::Number(cycles as f64),
+            "an integer in [1, 10000]",
+            format!("cycles must be an integer in [1, {MAX_CYCLES}], got {cycles}"),
+        ));
     }
     if record_every == 0 {
-        return Err(InvalidInputError::new_err("record_every must be an integer >= 1, got 0"));
+        return Err(invalid_input(
+            "record_every",
+            Value::Number(0.0),
+            "an integer >= 1",
+            "record_every must be an integer >= 1, got 0".into(),
+        ));
     }
     let mut config = TaskConfig::from_json(config).map_err(to_py)?;
     if cycles.is_some() {
@@ -79,14 +87,14 @@ fn run_simulation<'py>(
     let sim = task.sim_mut();
     let ticks = (sim.schedule().cycle_start(cycles) / sim.params().control_period()).round() + 1.0;
     if ticks.is_nan() || ticks > MAX_SIMULATED_TICKS {
-        return Err(InvalidInputError::new_err(format!(
+        return Err(invalid_input("cycles", Value::Number(cycles as f64), "at most 1e8 control ticks in all", format!(
             "simulate: {cycles} cycles of this scenario are {ticks:.3e} control ticks; at most {MAX_SIMULATED_TICKS:.0e}"
         )));
     }
     // A policy's episode ends with an agent step, up to decimation - 1 ticks later.
     let samples = ((ticks + decimation as f64) / record_every as f64).ceil();
     if samples > MAX_RECORDED_SAMPLES {
-        return Err(InvalidInputError::new_err(format!(
+        return Err(invalid_input("record_every", Value::Number(record_every as f64), "at most 1e6 samples in all", format!(
             "simulate: recording every {record_every} of {ticks:.3e} ticks is {samples:.3e} samples; at most \
              {MAX_RECORDED_SAMPLES:.0e} (raise record_every)"
         )));

@@ -41,6 +41,7 @@ use file::PolicyFile;
 
 /// What can be wrong with a policy file or a policy's input.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum PolicyError {
     /// The file cannot be read (missing, unreadable, too large).
     #[error("policy file `{path}`: {message}")]
