@@ -27,9 +27,10 @@ import yaml
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 import fvvha_gym
+from fvvha_gym._config import current_names
 from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, companion, run_folder_of
 from fvvha_gym.sb3 import make_vec_env
 
@@ -241,9 +242,12 @@ class RunRecord:
         if not path.is_file():
             raise AgentError(f"{path}: no run record (is {folder} a training output folder?)")
         try:
-            return cls(**json.loads(path.read_text()))
-        except (json.JSONDecodeError, TypeError) as error:
+            record = cls(**json.loads(path.read_text()))
+            # Records of earlier releases may use the old argument names; they read as the new ones.
+            record.env_kwargs = current_names(record.env_kwargs, warn=False)
+        except (json.JSONDecodeError, TypeError, ValueError) as error:
             raise AgentError(f"{path}: not a valid run record: {error}") from None
+        return record
 
 
 def make_env(
@@ -253,13 +257,13 @@ def make_env(
     seed: int,
     num_threads: int | None = None,
 ) -> VecEnv:
-    """The Rust batch of `n_envs` copies behind SB3's episode statistics."""
+    """The Rust batch of `n_envs` copies behind SB3's episode statistics
+    (``make_vec_env``'s ``VecMonitor``)."""
     check_env_id(env_id)
     try:
-        venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, num_threads=num_threads, env_kwargs=dict(env_kwargs))
+        return make_vec_env(env_id, n_envs=n_envs, seed=seed, num_threads=num_threads, env_kwargs=dict(env_kwargs))
     except (TypeError, ValueError) as error:
         raise AgentError(f"environment arguments {dict(env_kwargs)}: {error}") from None
-    return VecMonitor(venv)
 
 
 def parse_pairs(option: str, pairs: list[str]) -> dict[str, Any]:

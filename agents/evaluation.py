@@ -78,9 +78,9 @@ def groups(evaluation_set: str, episodes: int, paper_seeds: int, env_id: str) ->
     noisy = {"sensor_noise": SENSOR_NOISE}
     if evaluation_set == "paper":
         seeds = tuple(SEED_BASE + i for i in range(paper_seeds))
-        cases: list[tuple[str, dict[str, Any]]] = [(f"case1-{lift}mm", {"engine_speed": 1200.0, "lift": float(lift), "cycles": STEADY_CYCLES}) for lift in (12, 10, 8, 5)]
+        cases: list[tuple[str, dict[str, Any]]] = [(f"case1-{lift}mm", {"engine_speed_rpm": 1200.0, "lift_mm": float(lift), "cycles": STEADY_CYCLES}) for lift in (12, 10, 8, 5)]
         cases += [
-            ("case2", {"engine_speed": 120.0, "lift": 12.0, "cycles": STEADY_CYCLES}),
+            ("case2", {"engine_speed_rpm": 120.0, "lift_mm": 12.0, "cycles": STEADY_CYCLES}),
             ("case3", {"scenario": "transient-lift"}),
             ("case4", {"scenario": "transient-speed"}),
         ]

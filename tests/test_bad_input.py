@@ -61,9 +61,9 @@ def test_float64_arrays_lists_and_out_of_range_actions_are_accepted() -> None:
         ({"scenario": [{"rpm": 1200}]}, ValueError, "lift_mm"),
         ({"decimation": 0}, ValueError, "decimation"),
         ({"decimation": 2.5}, ValueError, "decimation"),
-        ({"engine_speed": float("nan")}, ValueError, "engine_speed"),
-        ({"engine_speed": -5.0}, ValueError, "rpm"),
-        ({"lift": "12"}, TypeError, "lift"),
+        ({"engine_speed_rpm": float("nan")}, ValueError, "engine_speed_rpm"),
+        ({"engine_speed_rpm": -5.0}, ValueError, "rpm"),
+        ({"lift_mm": "12"}, TypeError, "lift_mm"),
         ({"residual_scale": -1.0}, ValueError, "residual_scale"),
         ({"params": {"m": -0.17}}, fvvha_gym.InvalidParameterError, "`m`"),
         ({"params": {"mass": 0.17}}, fvvha_gym.InvalidParameterError, "mass"),
@@ -139,8 +139,8 @@ def test_plant_rhs_and_simulate_reject_bad_input() -> None:
         fvvha_gym.plant_rhs([0.0, 0.0, 5e5, 5e5, np.nan, 0.0], 0.0)
     with pytest.raises(ValueError, match="valve_opening"):
         fvvha_gym.plant_rhs([0.0, 0.0, 5e5, 5e5, 5e5, 0.0], float("inf"))
-    with pytest.raises(ValueError, match="controller|baseline"):
-        fvvha_gym.simulate(controller="mpc")
+    with pytest.raises(ValueError, match="baseline"):
+        fvvha_gym.simulate(baseline="mpc")
     with pytest.raises(ValueError, match="cycles"):
         fvvha_gym.simulate(cycles=0)
 
@@ -197,7 +197,7 @@ def test_non_finite_and_out_of_range_parameter_values_are_rejected_with_the_rang
         fvvha_gym.ValveLiftEnv(params={"m": value})
 
 
-@pytest.mark.parametrize("kwargs", [{"engine_speed": -math.inf}, {"lift": math.nan}, {"residual_scale": math.inf}])
+@pytest.mark.parametrize("kwargs", [{"engine_speed_rpm": -math.inf}, {"lift_mm": math.nan}, {"residual_scale": math.inf}])
 def test_non_finite_arguments_are_named_once(kwargs: dict[str, Any]) -> None:
     ((name, value),) = kwargs.items()
     with pytest.raises(ValueError, match=rf"^{name} must be finite(, got| and >= 0.0, got) {value}$") as raised:
@@ -207,7 +207,7 @@ def test_non_finite_arguments_are_named_once(kwargs: dict[str, Any]) -> None:
 
 def test_simulate_refuses_runs_and_recordings_beyond_its_bounds_before_running() -> None:
     with pytest.raises(fvvha_gym.InvalidInputError, match=r"control ticks; at most 1e8"):
-        fvvha_gym.simulate(cycles=10_000, engine_speed=10.0)
+        fvvha_gym.simulate(cycles=10_000, engine_speed_rpm=10.0)
     with pytest.raises(fvvha_gym.InvalidInputError, match=r"samples; at most 1e6 \(raise record_every\)"):
         fvvha_gym.simulate(cycles=2000)
     with pytest.raises(fvvha_gym.InvalidInputError, match=r"cycles must be an integer in \[1, 10000\]"):

@@ -19,6 +19,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```python\n(.*?)^```", re.MULTILINE | re.DOTALL)
 SKIP = re.compile(r"#\s*skip-test:\s*(.+)")
+#: Part of the DeprecationWarning of an old argument name.
+RENAMED_WARNING = "the old name will be removed in the next release"
 
 
 def snippets() -> list[tuple[str, str]]:
@@ -51,6 +53,8 @@ def test_snippet_runs(where: str, code: str) -> None:
         pytest.skip(skip.group(1))
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, f"{where} failed:\n{done.stderr[-3000:]}"
+    # A renamed argument's warning points at the snippet's line (here __main__, shown by default).
+    assert RENAMED_WARNING not in done.stderr, f"{where} uses an old argument name:\n{done.stderr[-3000:]}"
 
 
 LINK = re.compile(r"\]\(([^)\s]+)\)")

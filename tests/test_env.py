@@ -90,7 +90,7 @@ def test_episode_truncates_after_its_cycles_with_python_types_and_per_cycle_metr
 
 
 def test_pure_rl_terminates_on_the_lift_error_bound_with_finite_observations() -> None:
-    env = fvvha_gym.ValveLiftEnv(baseline="none", max_lift_error=3.0)
+    env = fvvha_gym.ValveLiftEnv(baseline="none", max_lift_error_mm=3.0)
     env.reset(seed=0)
     for _ in range(1000):
         obs, reward, terminated, truncated, info = env.step(np.array([-1.0]))
@@ -157,7 +157,7 @@ def test_render_draws_the_current_cycle() -> None:
 
 
 def test_episode_steps_gives_the_time_limit_for_other_arguments() -> None:
-    kwargs = {"decimation": 4, "cycles": 3, "engine_speed": 600.0}
+    kwargs = {"decimation": 4, "cycles": 3, "engine_speed_rpm": 600.0}
     steps = fvvha_gym.episode_steps(**kwargs)
     assert steps == 3 * 10_000 // 4  # 0.2 s cycles of 10 000 ticks
     env = gym.make("fvvha_gym/ValveLift-v1", max_episode_steps=steps, **kwargs)

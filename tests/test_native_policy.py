@@ -209,7 +209,7 @@ def test_simulate_with_a_policy_runs_its_task_and_differs_from_the_baseline() ->
     again = fvvha_gym.simulate(policy=NativePolicy(path), cycles=2, record_every=10)
     assert again.cycles == learned.cycles
     # An early end is reported: a bound the policy's first cycle exceeds.
-    bounded = fvvha_gym.simulate(policy=path, cycles=2, max_lift_error=1e-4)
+    bounded = fvvha_gym.simulate(policy=path, cycles=2, max_lift_error_mm=1e-4)
     assert bounded.termination == "lift_error" and bounded.cycles == []
 
 

@@ -49,7 +49,7 @@ def run_both(rpm: float, cycles: float, env_kwargs: dict[str, Any], params: dict
     actions = np.zeros((n_steps, 2))
     actions[:, 1] = np.random.default_rng(1).uniform(-0.5, 0.5, n_steps)
     reference = BifBatch(2, rpm=rpm, p=params, gains=gains)
-    vec = fvvha_gym.ValveLiftVectorEnv(num_envs=2, engine_speed=rpm, **env_kwargs)
+    vec = fvvha_gym.ValveLiftVectorEnv(num_envs=2, engine_speed_rpm=rpm, **env_kwargs)
     vec.reset(seed=0)
     rust, numpy_lift, rust_reward, numpy_reward = [], [], [], []
     for action in actions:

@@ -49,7 +49,7 @@ def test_bif_opens_the_valve_on_v2_and_not_on_the_raw_readings() -> None:
     # Measured: 1.61 mm, 0.43 m/s, 9.2 ms late closing; the bounds are about 1.2x those.
     assert cycle["max_abs_error"] < 1.95e-3 and cycle["seating_velocity"] < 0.52, cycle
     assert cycle["opening_delay_deg"] is not None and cycle["late_closing_ms"] < 11.0, cycle
-    raw = gym.make("fvvha_gym/ValveLift-v2", estimator="measured", seat_logic=False, max_lift_error=20.0)
+    raw = gym.make("fvvha_gym/ValveLift-v2", estimator="measured", seat_logic=False, max_lift_error_mm=20.0)
     cycle = _zero_residual_cycle(raw, seed=1)
     assert cycle["opening_delay_deg"] is None and cycle["max_abs_error"] > 11.9e-3, cycle
 
@@ -144,9 +144,9 @@ def test_a_metric_a_cycle_cannot_measure_is_none_single_and_masked_in_the_vector
     cycle = fvvha_gym.simulate("none", cycles=1).cycles[0]
     assert cycle["delay_deg"] is None and cycle["opening_delay_deg"] is None, cycle
     assert cycle["late_closing_ms"] == 0.0, "a valve that stayed seated is not late"
-    env = gym.make("fvvha_gym/ValveLift-v2", baseline="none", max_lift_error=20.0)
+    env = gym.make("fvvha_gym/ValveLift-v2", baseline="none", max_lift_error_mm=20.0)
     assert _zero_residual_cycle(env, seed=0)["delay_deg"] is None
-    vec = gym.make_vec("fvvha_gym/ValveLift-v2", num_envs=2, baseline="none", max_lift_error=20.0)
+    vec = gym.make_vec("fvvha_gym/ValveLift-v2", num_envs=2, baseline="none", max_lift_error_mm=20.0)
     vec.reset(seed=0)
     while True:
         _, _, _, _, info = vec.step(np.zeros((2, 1), np.float32))

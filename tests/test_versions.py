@@ -132,17 +132,17 @@ def test_a_gain_file_is_used_and_bad_gain_arguments_are_named(tmp_path: Path) ->
 
 def test_bif_plus_ilc_is_a_baseline_that_learns_within_an_episode() -> None:
     # At 120 r/min, where the matched learning law lands the valve softly (docs, controllers).
-    result = fvvha_gym.simulate("bif+ilc", cycles=8, engine_speed=120.0)
+    result = fvvha_gym.simulate("bif+ilc", cycles=8, engine_speed_rpm=120.0)
     errors = [cycle["rms_error"] for cycle in result.cycles]
-    plain = fvvha_gym.simulate("bif", cycles=8, engine_speed=120.0).cycles
+    plain = fvvha_gym.simulate("bif", cycles=8, engine_speed_rpm=120.0).cycles
     assert errors[0] == pytest.approx(plain[0]["rms_error"]), "nothing learned before the first cycle ends"
     assert errors[-1] < 0.8 * plain[-1]["rms_error"], (errors, plain[-1]["rms_error"])
-    again = fvvha_gym.simulate("bif+ilc", cycles=1, engine_speed=120.0).cycles
+    again = fvvha_gym.simulate("bif+ilc", cycles=1, engine_speed_rpm=120.0).cycles
     assert again[0]["rms_error"] == errors[0], "a new run starts from nothing learned"
 
 
 def test_v1_residual_scale_is_about_bifs_largest_commands_on_the_nominal_cycle() -> None:
-    command = np.asarray(fvvha_gym.simulate("bif", cycles=3, lift=12.0).trajectory["command"])
+    command = np.asarray(fvvha_gym.simulate("bif", cycles=3, lift_mm=12.0).trajectory["command"])
     settled = command[len(command) // 3 :]
     largest = float(np.percentile(np.abs(settled), 99))
     assert 0.8 * largest <= fvvha_gym.RESIDUAL_SCALE_V1 <= 1.25 * largest, largest

@@ -139,7 +139,7 @@ class Simulation(NamedTuple):
 
 
 def simulate(
-    controller: str | None = None,
+    baseline: str | None = None,
     scenario: Any = "steady",
     cycles: int | None = 2,
     params: ParamsArg = None,
@@ -149,10 +149,11 @@ def simulate(
     policy: str | os.PathLike[str] | NativePolicy | None = None,
     **kwargs: Any,
 ) -> Simulation:
-    """Runs an analytic controller (``"bif"``, ``"nobif"``, ``"pid"``, ``"bif+ilc"``, ``"none"``;
-    default ``"bif"``) with no agent for `cycles` engine cycles (None: the
+    """Runs an analytic controller, the environment's `baseline` (``"bif"``,
+    ``"nobif"``, ``"pid"``, ``"bif+ilc"``, ``"none"``; default ``"bif"``),
+    with no agent for `cycles` engine cycles (None: the
     scenario's episode length). `scenario`, `params` and the other
-    keyword arguments (``engine_speed``, ``lift``, ``randomize``, ``valve``,
+    keyword arguments (``engine_speed_rpm``, ``lift_mm``, ``randomize``, ``valve``,
     ``gains``, ``sensor_noise``, ``estimator``, ``seat_logic``,
     ``integrator``, ``substeps``) are those of the environment (default: the
     default valve with its matched gains on ideal sensors, as ``-v1``;
@@ -166,20 +167,27 @@ def simulate(
     released, for one episode of seed `seed`, as the environment would run it:
     the task arguments are the policy's training ones
     (:meth:`NativePolicy.task_kwargs`), under those given here; the episode
-    ends early if the lift error exceeds ``max_lift_error``."""
+    ends early if the lift error exceeds ``max_lift_error_mm``.
+
+    ``controller=`` is the old name of `baseline` (and ``engine_speed``,
+    ``lift``, ``max_lift_error`` those of the environment's arguments): it
+    still works in fvvha-gym 0.2, with a ``DeprecationWarning``, and goes in 0.3."""
+    given = {**({} if baseline is None else {"baseline": baseline}), **kwargs}
+    kwargs = _config.current_names(given, _config.RENAMED_IN_SIMULATE)
+    baseline = kwargs.pop("baseline", None)
     cycles = None if cycles is None else _config._integer("cycles", cycles)
     if policy is None:
-        config = _config.build_config(baseline=controller or "bif", scenario=scenario, params=params, **kwargs)
+        config = _config.build_config(baseline=baseline or "bif", scenario=scenario, params=params, **kwargs)
         native = None
     else:
         native = policy if isinstance(policy, NativePolicy) else NativePolicy(policy)
         task = {**native.task_kwargs(), **kwargs}
-        baseline = task.pop("baseline", "bif")
-        if controller is not None and controller != baseline:
-            raise ValueError(f"policy {native.name!r} acts on top of baseline {baseline!r}, not controller={controller!r}")
+        trained_on = task.pop("baseline", "bif")
+        if baseline is not None and baseline != trained_on:
+            raise ValueError(f"policy {native.name!r} acts on top of baseline {trained_on!r}, not baseline={baseline!r}")
         if params is not None:
             task["params"] = params
-        config = _config.build_config(baseline=baseline, scenario=scenario, **task)
+        config = _config.build_config(baseline=trained_on, scenario=scenario, **task)
     out = _core.simulate(
         _config.to_json(config),
         cycles,

@@ -3,6 +3,10 @@
 Types and names are checked here, so a wrong argument raises a ``TypeError`` or
 ``ValueError`` naming it; ranges and physics are checked by the Rust core,
 whose errors name the field too.
+
+Names follow one convention across the arguments, ``info``, the trajectories
+and the core's configuration: a value that is not in SI units carries its
+unit as a suffix (``lift_mm``, ``engine_speed_rpm``, ``max_lift_error_mm``).
 """
 
 from __future__ import annotations
@@ -11,6 +15,8 @@ import json
 import math
 import numbers
 import os
+import sys
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any, Union
 
@@ -77,6 +83,54 @@ RANDOMIZATION_V2: dict[str, tuple[float, float]] = {
 }
 
 ParamsArg = Union[None, str, "os.PathLike[str]", Mapping[str, float]]
+
+#: Arguments renamed in fvvha-gym 0.2, old name -> new name. The old names
+#: still work in 0.2, with a ``DeprecationWarning``, and go in 0.3.
+RENAMED: dict[str, str] = {
+    "lift": "lift_mm",
+    "engine_speed": "engine_speed_rpm",
+    "max_lift_error": "max_lift_error_mm",
+}
+#: The same for :func:`fvvha_gym.simulate`, whose analytic controller is the
+#: environment's ``baseline``.
+RENAMED_IN_SIMULATE: dict[str, str] = {"controller": "baseline", **RENAMED}
+#: The release that drops the old names.
+RENAMED_UNTIL = "0.3"
+
+
+def _caller_stacklevel() -> int:
+    """The ``stacklevel`` of the first frame outside this package and the
+    libraries that pass environment arguments on (gymnasium, stable-baselines3):
+    the line of the caller that used an old name."""
+    files = [__file__, *(getattr(sys.modules.get(name), "__file__", None) for name in ("gymnasium", "stable_baselines3"))]
+    prefixes = tuple(os.path.dirname(os.path.abspath(f)) + os.sep for f in files if f)
+    level, frame = 1, sys._getframe(1)
+    while frame.f_back is not None and os.path.abspath(frame.f_code.co_filename).startswith(prefixes):
+        level, frame = level + 1, frame.f_back
+    return level
+
+
+def current_names(kwargs: Mapping[str, Any], renamed: Mapping[str, str] = RENAMED, *, warn: bool = True) -> dict[str, Any]:
+    """`kwargs` with every old name of `renamed` replaced by its new one.
+
+    With `warn`, each old name emits a ``DeprecationWarning`` pointing at the
+    caller (stored run records and policy files are translated with `warn`
+    False: their names are not the reader's to change). An old name given
+    beside its new one raises ``InvalidInputError``."""
+    out = dict(kwargs)
+    for old, new in renamed.items():
+        if old not in out:
+            continue
+        if new in out:
+            raise _core.InvalidInputError(f"{old} is the old name of {new}: pass {new} only, not both")
+        if warn:
+            warnings.warn(
+                f"{old} is renamed {new}; the old name will be removed in the next release (fvvha-gym {RENAMED_UNTIL})",
+                DeprecationWarning,
+                stacklevel=_caller_stacklevel(),
+            )
+        out[new] = out.pop(old)
+    return out
 
 
 def _choice(name: str, value: Any, allowed: Sequence[str]) -> str:
@@ -193,11 +247,11 @@ def _cycle(i: int, spec: Any) -> dict[str, float]:
     }
 
 
-def _scenario(scenario: Any, engine_speed: Any, lift: Any) -> dict[str, Any]:
+def _scenario(scenario: Any, engine_speed_rpm: Any, lift_mm: Any) -> dict[str, Any]:
     if isinstance(scenario, str):
         kind = _choice("scenario", scenario, SCENARIOS)
         if kind == "steady":
-            return {"kind": "steady", "rpm": _number("engine_speed", engine_speed), "lift_mm": _number("lift", lift)}
+            return {"kind": "steady", "rpm": _number("engine_speed_rpm", engine_speed_rpm), "lift_mm": _number("lift_mm", lift_mm)}
         if kind == "random":
             return {
                 "kind": "random",
@@ -258,7 +312,13 @@ def _controller_options(estimator: str | Mapping[str, Any], seat_logic: Any) -> 
     return {} if options == default else {"controller_options": options}
 
 
-def build_config(
+def build_config(**kwargs: Any) -> dict[str, Any]:
+    """The task configuration (a JSON-able dict) of the environment arguments
+    (the old names of :data:`RENAMED` too, with a ``DeprecationWarning``)."""
+    return _task_config(**current_names(kwargs))
+
+
+def _task_config(
     *,
     action_mode: str = "residual",
     baseline: str = "bif",
@@ -266,8 +326,8 @@ def build_config(
     residual_scale: float = 1.0,
     gain_range: float = 2.0,
     scenario: str | Sequence[Mapping[str, float]] = "steady",
-    engine_speed: float = 1200.0,
-    lift: float = 12.0,
+    engine_speed_rpm: float = 1200.0,
+    lift_mm: float = 12.0,
     cycles: int | None = None,
     randomize: Mapping[str, Sequence[float]] | None = None,
     nominal_share: float = 0.0,
@@ -278,12 +338,11 @@ def build_config(
     params: ParamsArg = None,
     valve: str = "default",
     gains: str | os.PathLike[str] = "matched",
-    max_lift_error: float = 10.0,
+    max_lift_error_mm: float = 10.0,
     integrator: str = "rk4",
     substeps: int = 8,
     max_episode_steps: int | None = None,
 ) -> dict[str, Any]:
-    """The task configuration (a JSON-able dict) of the environment arguments."""
     weights = dict(reward_weights or {})
     unknown = set(weights) - set(REWARD_TERMS)
     if unknown:
@@ -297,7 +356,7 @@ def build_config(
         "decimation": _integer("decimation", decimation),
         "residual_scale": _number("residual_scale", residual_scale, minimum=0.0),
         "gain_range": _number("gain_range", gain_range, minimum=1.0),
-        "scenario": _scenario(scenario, engine_speed, lift),
+        "scenario": _scenario(scenario, engine_speed_rpm, lift_mm),
         "cycles": None if cycles is None else _integer("cycles", cycles),
         "max_episode_steps": None if max_episode_steps is None else _integer("max_episode_steps", max_episode_steps),
         "randomize": {str(k): _range(f"randomize[{k!r}]", v) for k, v in (randomize or {}).items()},
@@ -306,7 +365,7 @@ def build_config(
         **_controller_options(estimator, seat_logic),
         "reward": {k: _number(f"reward_weights[{k!r}]", v, minimum=0.0) for k, v in weights.items()},
         "params": resolve_params(params, valve),
-        "max_lift_error_mm": _number("max_lift_error", max_lift_error, positive=True),
+        "max_lift_error_mm": _number("max_lift_error_mm", max_lift_error_mm, positive=True),
         "method": _choice("integrator", integrator, INTEGRATORS),
         "substeps": _integer("substeps", substeps),
     }
@@ -317,7 +376,9 @@ def to_json(config: Mapping[str, Any]) -> str:
 
 
 def episode_steps(**kwargs: Any) -> int:
-    """Agent steps of the longest episode these arguments give (for ``max_episode_steps``)."""
+    """Agent steps of the longest episode these arguments give (for
+    ``max_episode_steps``); the old names of :data:`RENAMED` warn as in
+    :func:`build_config`."""
     config = build_config(**kwargs)
     batch = _core.TaskBatch([to_json(config)], "disabled", 1)
     control_period = 1.0 / config["params"]["sample_rate"]

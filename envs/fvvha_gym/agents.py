@@ -36,6 +36,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ._config import current_names
+
 RUN_FILE = "run.json"
 MODEL_FILE = "model.zip"
 NORMALIZATION_FILE = "vecnormalize.pkl"
@@ -78,7 +80,7 @@ class Agent:
             # The shipped agents were trained on -v0 ids; asking for the
             # agent's own version is deliberate, so the newer-version notice is noise.
             warnings.filterwarnings("ignore", message=r".*is out of date\. You should consider upgrading")
-            return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
+            return gym.make(self.env_id, **{**self.env_kwargs, **current_names(overrides)})
 
 
 def _algorithms() -> dict[str, Any]:
@@ -100,6 +102,10 @@ def _read_record(folder: Path) -> dict[str, Any]:
     missing = [key for key in RECORD_KEYS if not isinstance(record, dict) or key not in record]
     if missing:
         raise RunFolderError(f"{path}: not a run record (missing {', '.join(missing)})")
+    if not isinstance(record["env_kwargs"], dict):
+        raise RunFolderError(f"{path}: not a run record (env_kwargs is not a mapping)")
+    # Records of earlier releases may use the old argument names; they read as the new ones, silently.
+    record["env_kwargs"] = current_names(record["env_kwargs"], warn=False)
     return record
 
 

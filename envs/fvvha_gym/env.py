@@ -130,7 +130,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     arguments: with a smaller ``decimation``, more ``cycles`` or a slower
     engine, pass ``max_episode_steps=fvvha_gym.episode_steps(**kwargs)`` to
     ``gymnasium.make`` as well). Termination when |lift - x_1d| exceeds
-    ``max_lift_error`` or the simulation reports a numerical failure;
+    ``max_lift_error_mm`` or the simulation reports a numerical failure;
     ``info["termination_reason"]`` says which (``"lift_error"`` or
     ``"numerical_failure"``, with ``info["failure"]``) and the observation
     stays finite.
@@ -157,8 +157,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``residual_scale`` | float | 1.0 | valve units of a residual action of 1 |
     | ``gain_range`` | float | 2.0 | gain factors span [1/gain_range, gain_range] |
     | ``scenario`` | str or list | ``"steady"`` | ``"steady"``, ``"random"`` (120-1200 r/min, 5-12 mm, 220-300 deg CA per episode), ``"transient-lift"`` (paper case 3), ``"transient-speed"`` (case 4), or a list of cycles ``{"rpm", "lift_mm", "duration_deg"?, "open_angle_deg"?, "ramp_deg"?}`` |
-    | ``engine_speed`` | float | 1200.0 | r/min of the steady scenario |
-    | ``lift`` | float | 12.0 | mm, maximum lift of the steady scenario |
+    | ``engine_speed_rpm`` | float | 1200.0 | r/min of the steady scenario |
+    | ``lift_mm`` | float | 12.0 | mm, maximum lift of the steady scenario |
     | ``cycles`` | int or None | None | engine cycles per episode (None: 2, or the whole transient/listed schedule) |
     | ``randomize`` | mapping | None | true-plant factor ranges per parameter, e.g. ``{"m": (0.8, 1.2)}``; see ``DEFAULT_RANDOMIZATION`` |
     | ``nominal_share`` | float | 0.0 | share of episodes, in [0, 1], that keep the nominal true plant (no ``randomize`` factor drawn); which ones follows from the seed |
@@ -167,13 +167,18 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
     | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2] |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
-    | ``max_lift_error`` | float | 10.0 | mm, termination bound |
+    | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
     | ``integrator`` | str | ``"rk4"`` | ``"rk4"``, ``"etdrk4"`` (stiffer randomized plants), ``"heun"``, ``"euler"`` |
     | ``substeps`` | int | 8 | integrator substeps per control tick |
     | ``render_mode`` | str or None | None | ``"rgb_array"`` or ``"human"`` |
 
     ## Version History
 
+    * All versions, fvvha-gym 0.2: the arguments ``lift``, ``engine_speed``
+      and ``max_lift_error`` are ``lift_mm``, ``engine_speed_rpm`` and
+      ``max_lift_error_mm``, and ``simulate(controller=)`` is
+      ``simulate(baseline=)``; the old names still work in 0.2 with a
+      ``DeprecationWarning`` and go in 0.3.
     * v2: the realistic sensors (``sensor_noise="default"``), the ``"model"``
       estimator and the seat logic (``estimator="model"``,
       ``seat_logic=True``), gains matched under that noise

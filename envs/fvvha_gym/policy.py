@@ -10,20 +10,20 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from . import _core
+from . import _config, _core
 
 #: Environment arguments that set an episode (scenario, length, plant draw,
 #: sensors) rather than the agent's task: a policy's training run does not
 #: carry them into :func:`fvvha_gym.simulate` or an evaluation.
-EPISODE_KEYS = ("scenario", "engine_speed", "lift", "cycles", "randomize", "nominal_share", "sensor_noise", "max_lift_error")
+EPISODE_KEYS = ("scenario", "engine_speed_rpm", "lift_mm", "cycles", "randomize", "nominal_share", "sensor_noise", "max_lift_error_mm")
 
 
 def training_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The environment arguments of a training run: the id's registered ones
-    under the run's own."""
+    under the run's own (a record's old argument names read as the new ones)."""
     if env_id not in gymnasium.registry:
         raise ValueError(f"unknown environment id {env_id!r}")
-    return {**gymnasium.spec(env_id).kwargs, **env_kwargs}
+    return {**gymnasium.spec(env_id).kwargs, **_config.current_names(env_kwargs, warn=False)}
 
 
 class NativePolicy:
@@ -43,7 +43,8 @@ class NativePolicy:
         #: The algorithm that trained it ("sac", "td3", "ppo").
         self.algorithm: str = self._core.algorithm
         self.env_id: str = self._core.env_id
-        self.env_kwargs: dict[str, Any] = json.loads(self._core.env_kwargs)
+        #: The training run's environment arguments (under their current names).
+        self.env_kwargs: dict[str, Any] = _config.current_names(json.loads(self._core.env_kwargs), warn=False)
         self.observation_names: tuple[str, ...] = tuple(self._core.observation_names)
         self.obs_dim: int = self._core.obs_dim
         self.action_dim: int = self._core.action_dim
