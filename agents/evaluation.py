@@ -28,6 +28,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 import fvvha_gym
 from fvvha_gym import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, NativePolicy
@@ -41,11 +42,12 @@ ANALYTIC = ("bif", "nobif", "pid", "bif+ilc")
 #: 5 um, pressures 5 kPa, spool 0.01 units (standard deviations).
 SENSOR_NOISE = {"lift": 5e-6, "p_b": 5e3, "p_c": 5e3, "p_d": 5e3, "spool": 0.01}
 #: Environment arguments that choose the plant and the gains of an id.
-PLANT_KEYS = ("valve", "gains")
+PLANT_KEYS = ("valve", "gains", "estimator", "seat_logic")
 
 
 def plant_kwargs(env_id: str) -> dict[str, Any]:
-    """The valve file and gain set of a registered id."""
+    """The valve file, the gain set and what the analytic controllers read
+    through (estimator, seat logic) of a registered id."""
     registered = gym.spec(env_id).kwargs
     return {key: registered[key] for key in PLANT_KEYS if key in registered}
 
@@ -182,7 +184,11 @@ def run_group(controller: Controller, group: Group, trace: bool = False) -> tupl
     steps = fvvha_gym.episode_steps(**kwargs)
     if controller.native is not None:
         return run_native_group(controller.native, kwargs, steps, group.seeds, trace)
-    env = ValveLiftVectorEnv(num_envs=len(group.seeds), max_episode_steps=steps, **kwargs)
+    # Without autoreset, a copy whose episode ended is left alone: the batch
+    # simulates only the episodes still running.
+    env = ValveLiftVectorEnv(
+        num_envs=len(group.seeds), max_episode_steps=steps, autoreset_mode=AutoresetMode.DISABLED, **kwargs
+    )
     decimation = int(kwargs.get("decimation", 10))
     period = 1.0 / fvvha_gym.default_params()["sample_rate"]
     obs, _ = env.reset(seed=list(group.seeds))

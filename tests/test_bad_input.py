@@ -179,7 +179,7 @@ def test_the_longest_dead_time_at_the_highest_sample_rate_runs() -> None:
 )
 def test_numpy_scalar_parameter_values_of_any_real_dtype_are_accepted(value: Any) -> None:
     for env in (fvvha_gym.ValveLiftEnv(params={"m": value}), gym.make_vec(ID, num_envs=1, params={"m": value})):
-        true_m = env.true_params["m"] if isinstance(env, fvvha_gym.ValveLiftEnv) else env.true_params()[0]["m"]
+        true_m = env.true_params["m"] if isinstance(env, fvvha_gym.ValveLiftEnv) else env.true_params[0]["m"]
         assert true_m == float(value)
 
 

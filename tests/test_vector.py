@@ -113,7 +113,7 @@ def test_thread_count_does_not_change_results_and_copies_get_their_own_plants() 
         vec = fvvha_gym.ValveLiftVectorEnv(num_envs=n, num_threads=threads, **RANDOMIZED)
         assert vec.num_threads == threads
         vec.reset(seed=4)
-        masses = [p["m"] for p in vec.true_params()]
+        masses = [p["m"] for p in vec.true_params]
         out = [vec.step(np.full((n, 1), 0.3))[0] for _ in range(50)]
         results.append((masses, np.array(out)))
     assert results[0][0] == results[1][0] and len(set(results[0][0])) == n
@@ -123,7 +123,7 @@ def test_thread_count_does_not_change_results_and_copies_get_their_own_plants() 
 def test_params_per_env_gives_each_copy_its_nominal_plant() -> None:
     vec = fvvha_gym.ValveLiftVectorEnv(num_envs=2, params_per_env=[{"m": 0.15}, {"m": 0.19}])
     vec.reset(seed=0)
-    assert [p["m"] for p in vec.true_params()] == [0.15, 0.19]
+    assert [p["m"] for p in vec.true_params] == [0.15, 0.19]
 
 
 def test_sb3_adapter_resets_on_the_same_step_with_the_terminal_observation() -> None:

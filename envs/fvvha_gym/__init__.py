@@ -17,6 +17,7 @@ import numpy as np
 from . import _config, _core
 from ._config import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, RANDOMIZATION_V2, ParamsArg, episode_steps
 from ._core import (
+    DEFAULT_FAILURE_PENALTY,
     GainFileError,
     InternalError,
     InvalidInputError,
@@ -24,6 +25,7 @@ from ._core import (
     NumericalFailureError,
     ParameterFileError,
     PolicyFileError,
+    SnapshotError,
 )
 from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, ValveLiftEnv, cycle_info
 from .policy import NativePolicy
@@ -215,6 +217,7 @@ def plant_rhs(state: Any, valve_opening: float, params: ParamsArg = None) -> np.
 
 __all__ = [
     "CYCLE_METRIC_NAMES",
+    "DEFAULT_FAILURE_PENALTY",
     "DEFAULT_RANDOMIZATION",
     "GainFileError",
     "InternalError",
@@ -230,6 +233,7 @@ __all__ = [
     "ParameterFileError",
     "PolicyFileError",
     "Simulation",
+    "SnapshotError",
     "ValveLiftEnv",
     "ValveLiftVectorEnv",
     "default_params",

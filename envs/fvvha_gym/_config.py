@@ -39,7 +39,7 @@ ESTIMATOR_KEYS = ("kind", "cutoff_hz", "pressure_correction")
 SCENARIOS = ("steady", "random", "transient-lift", "transient-speed")
 INTEGRATORS = ("rk4", "etdrk4", "heun", "euler")
 SENSOR_CHANNELS = ("lift", "p_b", "p_c", "p_d", "spool")
-REWARD_TERMS = ("tracking", "effort", "seating")
+REWARD_TERMS = ("tracking", "effort", "seating", "failure")
 #: The paper's ranges of the random scenario (section 2).
 RANDOM_RPM = (120.0, 1200.0)
 RANDOM_LIFT_MM = (5.0, 12.0)

@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _config, _core
+from ._errors import invalid_input
 
 #: Keys of ``info["cycle"]`` (SI units, delays in deg CA, late closing in ms
 #: and deg CA; None where not measurable: a delay of a cycle whose lift never
@@ -28,7 +29,9 @@ TERMINATION_REASONS = {
     _core.TERMINATION_LIFT_ERROR: "lift_error",
     _core.TERMINATION_NUMERICAL_FAILURE: "numerical_failure",
 }
-STEP_INFO_KEYS = ("tracking", "effort", "seating", "lift", "reference", "command")
+#: The step's info values, in the core's order: the reward terms, then the
+#: true lift and reference [m] and the applied command [valve units].
+STEP_INFO_KEYS: tuple[str, ...] = tuple(_core.VALUE_ROWS[1:])
 
 
 def as_actions(action: Any, num_envs: int, action_dim: int, *, batched: bool) -> np.ndarray:
@@ -61,7 +64,7 @@ def make_spaces(batch: Any) -> tuple[spaces.Box, spaces.Box]:
 
 def check_options(options: Mapping[str, Any] | None) -> None:
     if options:
-        raise ValueError(f"reset: unknown options {sorted(options)}; this environment takes none")
+        raise invalid_input(f"reset: unknown options {sorted(options)}; this environment takes none", field="options", value=sorted(options), allowed="no options")
 
 
 class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -110,11 +113,15 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``reward = tracking + effort + seating``, each term in ``info``:
-    ``tracking = -w_tracking * mean over the step's ticks of (lift - x_1d)^2``
-    in mm^2 against the *true* lift and reference; ``effort = -w_effort *
-    a_residual^2``; ``seating = -w_seating * v^2`` for each landing on the
-    seat at speed v [m/s]. Default weights 1, 0.01, 1.
+    ``reward = tracking + effort + seating + failure_penalty``, each term in
+    ``info``: ``tracking = -w_tracking * mean over the step's ticks of (lift -
+    x_1d)^2`` in mm^2 against the *true* lift and reference; ``effort =
+    -w_effort * a_residual^2``; ``seating = -w_seating * v^2`` for each
+    landing on the seat at speed v [m/s]; ``failure_penalty = -w_failure`` on
+    the step that ends in a numerical failure (a term that overflowed is 0
+    there), else 0. Default weights 1, 0.01, 1 and
+    ``DEFAULT_FAILURE_PENALTY`` (1000); every reward and term is finite in
+    float32.
 
     ## Starting State
 
@@ -165,7 +172,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``sensor_noise`` | str, path or mapping | None | None or ``"ideal"``: ideal sensors; ``"default"``: the realistic sensors (lift 5 um, pressures 5 kPa, spool 0.01 units of noise, 16-bit quantization); a sensor file (TOML); or per channel (lift, p_b, p_c, p_d, spool) a noise std in SI units or ``{"noise_std", "quantum"}`` |
     | ``estimator`` | str or mapping | ``"measured"`` | what the analytic controllers read: ``"measured"`` (the readings), ``"lowpass"`` (a first-order filter per channel), ``"model"`` (P_B, P_D from the nominal chamber model corrected by the readings), or ``{"kind", "cutoff_hz", "pressure_correction"}`` |
     | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
-    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2] |
+    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2], ``failure`` (the penalty of a numerical failure), each in [0, 1e6] |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
     | ``integrator`` | str | ``"rk4"`` | ``"rk4"``, ``"etdrk4"`` (stiffer randomized plants), ``"heun"``, ``"euler"`` |
@@ -178,7 +185,13 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
       and ``max_lift_error`` are ``lift_mm``, ``engine_speed_rpm`` and
       ``max_lift_error_mm``, and ``simulate(controller=)`` is
       ``simulate(baseline=)``; the old names still work in 0.2 with a
-      ``DeprecationWarning`` and go in 0.3.
+      ``DeprecationWarning`` and go in 0.3. A numerical failure ends its
+      episode with the finite penalty ``failure_penalty`` (weight
+      ``failure``, default 1000) instead of a reward of -1.8e308, which is
+      -inf in float32; only such steps change. ``info`` has the
+      ``failure_penalty`` term. Randomization ranges are checked at their
+      corners when the environment is made. Pickling and deepcopy take a
+      snapshot of the state instead of replaying the episode.
     * v2: the realistic sensors (``sensor_noise="default"``), the ``"model"``
       estimator and the seat logic (``estimator="model"``,
       ``seat_logic=True``), gains matched under that noise
@@ -208,9 +221,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         self._batch = _core.TaskBatch([_config.to_json(self._config)], "disabled", 1)
         self.observation_space, self.action_space = make_spaces(self._batch)
         self.observation_names: tuple[str, ...] = tuple(self._batch.observation_names)
-        # Replay log for pickling: the last explicit seed, resets since, actions since the last reset.
         self._seeded = False
-        self._seed_log: tuple[int | None, int, list[list[float]]] = (None, 0, [])
         self._history: dict[str, list[float]] = {key: [] for key in ("time", "reference", "lift", "command")}
         self._steps = 0
         self._figure: Any = None
@@ -236,12 +247,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
-        if seed is not None:
-            self._seeded = True
-            self._seed_log = (int(seed), 0, [])
-        else:
-            first, resets, _ = self._seed_log
-            self._seed_log = (first, resets + 1, [])
+        self._seeded = True
         obs = self._batch.reset([None if seed is None else int(seed)])[0]
         self._steps = 0
         for values in self._history.values():
@@ -254,7 +260,6 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
             values = as_actions(action, 1, self._batch.action_dim, batched=False)[0].tolist()
         obs, reward, terminated, truncated, terms, cycle, code, failure = self._batch.step_one(values)
-        self._seed_log[2].append(values)
         self._steps += 1
         info: dict[str, Any] = dict(zip(STEP_INFO_KEYS, terms))
         if cycle is not None:
@@ -293,30 +298,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
             close_figure(self._figure)
             self._figure = None
 
-    # Pickling rebuilds the environment from its arguments and replays the
-    # episode so far (the simulation is deterministic), so copies continue
-    # exactly where the original was.
+    # Pickled by the batch's snapshot of the task (its complete state), so a
+    # copy continues exactly where the original was, whatever the episode's
+    # length, and reads no files; an open figure is not pickled.
     def __getstate__(self) -> dict[str, Any]:
-        seed, resets, actions = self._seed_log
-        return {
-            "kwargs": self._kwargs,
-            "render_mode": self.render_mode,
-            "seeded": self._seeded,
-            "seed_log": (seed, resets, list(actions)),
-            "np_random": self._np_random,
-        }
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(render_mode=state["render_mode"], **state["kwargs"])  # type: ignore[misc]
-        seed, resets, actions = state["seed_log"]
-        if state["seeded"]:
-            self._batch.reset([seed])
-            for _ in range(resets):
-                self._batch.reset([None])
-            for action in actions:
-                self._batch.step_one(action)
-            self._seeded = True
-            self._seed_log = (seed, resets, list(actions))
-            self._steps = len(actions)
-        self._np_random = state["np_random"]
-
+        return {**self.__dict__, "_figure": None}

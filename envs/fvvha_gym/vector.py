@@ -102,15 +102,6 @@ def reset_mask(options: Mapping[str, Any] | None, num_envs: int) -> np.ndarray |
     return mask
 
 
-def batch_actions(actions: Any, num_envs: int, action_dim: int) -> np.ndarray:
-    """Actions for the core as they are when already a float32 or float64 array
-    (the core checks shape and finiteness), else converted and checked here."""
-    if type(actions) is np.ndarray and actions.dtype in (np.float32, np.float64) and actions.ndim == 2:
-        return actions
-    return as_actions(actions, num_envs, action_dim, batched=True)
-
-
-
 def open_batch(env: Any, operation: str) -> Any:
     """`env`'s Rust batch, or ClosedEnvironmentError naming `operation` once it is closed."""
     if env.closed or env._batch is None:
@@ -201,6 +192,8 @@ class ValveLiftVectorEnv(VectorEnv):
         self._stepped = flags[FLAG_ROW["stepped"]]
         self._cycle_mask = flags[FLAG_ROW["cycle"]]
         self._final_mask = flags[FLAG_ROW["final"]]
+        self._all_copies = np.ones(self.num_envs, dtype=bool)
+        self._all_copies.flags.writeable = False
 
     # Pickled by the batch's snapshot; the views are rebound to the new batch.
     def __getstate__(self) -> dict[str, Any]:
@@ -237,21 +230,22 @@ class ValveLiftVectorEnv(VectorEnv):
         batch = open_batch(self, "step()")
         if self._needs_reset:
             raise ResetNeeded("Cannot call step() before reset(): call reset() first")
-        any_cycle, any_terminated, any_final, failures = batch.step_into(batch_actions(actions, self.num_envs, batch.action_dim))
-        copy = self.copy
+        if type(actions) is not np.ndarray or actions.dtype not in FLOATS:
+            actions = as_actions(actions, self.num_envs, batch.action_dim, batched=True)
+        any_cycle, any_terminated, any_final, all_stepped, failures = batch.step_into(actions)
         values = self._info_values.copy()
         rare = (any_cycle, any_terminated, failures)
         if self.autoreset_mode is AutoresetMode.SAME_STEP:
             done = self._final_mask.copy()
-            info = step_info(self._out, values, ~done, *rare)
+            info = step_info(self._out, values, self._all_copies if not any_final else ~done, *rare)
             if any_final:
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
                     final_obs[i] = self._out["final_obs"][i].copy()
                 info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(self._out, values, done, *rare), _final_info=done)
         else:
-            info = step_info(self._out, values, self._stepped.copy(), *rare)
-        if not copy:
+            info = step_info(self._out, values, self._all_copies if all_stepped else self._stepped.copy(), *rare)
+        if not self.copy:
             return self._obs, self._reward, self._terminated, self._truncated, info
         return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
 
@@ -260,7 +254,11 @@ class ValveLiftVectorEnv(VectorEnv):
 
 
 #: Attributes of the vector environment that view the batch's arrays.
-VIEWS = ("_out", "_obs", "_reward", "_info_values", "_terminated", "_truncated", "_stepped", "_cycle_mask", "_final_mask")
+VIEWS = ("_out", "_obs", "_reward", "_info_values", "_terminated", "_truncated", "_stepped", "_cycle_mask", "_final_mask", "_all_copies")
+#: The action dtypes the core reads in place.
+FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
+#: Info keys of the masks of the step values.
+MASK_KEYS = tuple(f"_{key}" for key in STEP_INFO_KEYS)
 
 
 class TrueParams(list):  # type: ignore[type-arg]
@@ -287,10 +285,8 @@ def step_info(
     """Gymnasium's dict-of-arrays info of a batch step for the copies in
     `mask`: the step values (a copy, one row per key of ``STEP_INFO_KEYS``),
     and the cycle metrics and terminations of the copies in `mask`."""
-    info: dict[str, Any] = {}
-    for key, row in zip(STEP_INFO_KEYS, values):
-        info[key] = row
-        info[f"_{key}"] = mask
+    info: dict[str, Any] = dict(zip(STEP_INFO_KEYS, values))
+    info.update(dict.fromkeys(MASK_KEYS, mask))
     if any_cycle:
         cycle_mask = out["flags"][FLAG_ROW["cycle"]] & mask
         if cycle_mask.any():

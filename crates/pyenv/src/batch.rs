@@ -7,7 +7,7 @@ use fvvha_plant::closed_loop::metrics::CycleMetrics;
 use fvvha_plant::task::{Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
 use fvvha_plant::{Error, Task, TaskConfig};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
@@ -274,8 +274,8 @@ impl TaskBatch {
     /// num_envs x action_dim) and writes the results into `outputs` in place.
     /// Every action is checked before any environment steps, so an error
     /// changes none. Returns whether any cycle completed, any episode
-    /// terminated, any was reset by SAME_STEP, and the failure messages
-    /// (None when no episode failed).
+    /// terminated, any was reset by SAME_STEP, whether every environment
+    /// stepped, and the failure messages (None when no episode failed).
     fn step_into(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<StepSummary> {
         guarded("TaskBatch.step_into", || self.step_all(py, actions))
     }
@@ -395,13 +395,15 @@ impl TaskBatch {
                 format!("action has shape {shape}, expected [{n}, {action_dim}] (num_envs x action_dim)"),
             )
         };
-        if let Ok(array) = actions.extract::<PyReadonlyArray2<'_, f64>>() {
+        if let Ok(array) = actions.cast::<PyArray2<f64>>() {
+            let array = array.try_readonly().map_err(|e| PyRuntimeError::new_err(format!("action: {e}")))?;
             let view = array.as_array();
             if view.shape() != [n, action_dim] {
                 return Err(shape_error(format!("{:?}", view.shape())));
             }
             self.actions.iter_mut().zip(view.iter()).for_each(|(a, &v)| *a = v);
-        } else if let Ok(array) = actions.extract::<PyReadonlyArray2<'_, f32>>() {
+        } else if let Ok(array) = actions.cast::<PyArray2<f32>>() {
+            let array = array.try_readonly().map_err(|e| PyRuntimeError::new_err(format!("action: {e}")))?;
             let view = array.as_array();
             if view.shape() != [n, action_dim] {
                 return Err(shape_error(format!("{:?}", view.shape())));
@@ -472,17 +474,23 @@ impl TaskBatch {
         results: Vec<Option<(fvvha_plant::task::StepOutcome, Option<Vec<f32>>)>>,
     ) -> PyResult<StepSummary> {
         let o = &self.outputs;
-        let (mut obs, mut values, mut flags) = (o.obs.bind(py).readwrite(), o.values.bind(py).readwrite(), o.flags.bind(py).readwrite());
+        let (obs, values, flags) = (o.obs.bind(py), o.values.bind(py), o.flags.bind(py));
+        let (codes, cycle, final_obs) = (o.termination.bind(py), o.cycle.bind(py), o.final_obs.bind(py));
+        // SAFETY: the arrays were created by this batch, have the shapes of
+        // `Outputs::new`, and no other view of them exists while the GIL is
+        // held (Python code cannot run between here and the end of this
+        // function); this skips numpy's borrow tracking, a few hundred
+        // nanoseconds per array and step.
+        let (mut obs, mut values, mut flags) = unsafe { (obs.as_array_mut(), values.as_array_mut(), flags.as_array_mut()) };
         let (mut codes, mut cycle, mut final_obs) =
-            (o.termination.bind(py).readwrite(), o.cycle.bind(py).readwrite(), o.final_obs.bind(py).readwrite());
-        let (mut obs, mut values, mut flags) = (obs.as_array_mut(), values.as_array_mut(), flags.as_array_mut());
-        let (mut codes, mut cycle, mut final_obs) = (codes.as_array_mut(), cycle.as_array_mut(), final_obs.as_array_mut());
-        let (mut any_cycle, mut any_terminated, mut any_final) = (false, false, false);
+            unsafe { (codes.as_array_mut(), cycle.as_array_mut(), final_obs.as_array_mut()) };
+        let (mut any_cycle, mut any_terminated, mut any_final, mut all_stepped) = (false, false, false, true);
         let mut failures: Option<Vec<Option<String>>> = None;
         let n = self.tasks.len();
         for (i, (task, result)) in self.tasks.iter().zip(results).enumerate() {
             obs.row_mut(i).iter_mut().zip(task.observation()).for_each(|(o, &v)| *o = v);
             let Some((outcome, last)) = result else {
+                all_stepped = false;
                 values.column_mut(i).fill(0.0);
                 flags.column_mut(i).fill(false);
                 codes[i] = TERMINATION_NONE;
@@ -510,13 +518,14 @@ impl TaskBatch {
             (any_cycle, any_terminated, any_final) =
                 (any_cycle || completed.is_some(), any_terminated || code != TERMINATION_NONE, any_final || step_flags[4]);
         }
-        Ok((any_cycle, any_terminated, any_final, failures))
+        Ok((any_cycle, any_terminated, any_final, all_stepped, failures))
     }
 }
 
 /// What `TaskBatch.step_into` returns: whether any cycle completed, any
-/// episode terminated, any was reset by SAME_STEP, and the failure messages.
-type StepSummary = (bool, bool, bool, Option<Vec<Option<String>>>);
+/// episode terminated, any was reset by SAME_STEP, whether every task
+/// stepped, and the failure messages.
+type StepSummary = (bool, bool, bool, bool, Option<Vec<Option<String>>>);
 
 /// The termination as a code for Python and, for a numerical failure, its message.
 pub(crate) fn termination_code(termination: Option<Termination>) -> (i8, Option<String>) {

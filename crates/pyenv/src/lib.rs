@@ -17,7 +17,7 @@ mod policy;
 mod simulation;
 
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
-use fvvha_plant::task::OBS_BOUND;
+use fvvha_plant::task::{DEFAULT_FAILURE_PENALTY, OBS_BOUND};
 use pyo3::prelude::*;
 
 use batch::{restore_batch, TaskBatch, FLAG_ROWS, VALUE_ROWS, TERMINATION_LIFT_ERROR, TERMINATION_NUMERICAL_FAILURE};
@@ -69,6 +69,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     }
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("OBS_BOUND", OBS_BOUND)?;
+    m.add("DEFAULT_FAILURE_PENALTY", DEFAULT_FAILURE_PENALTY)?;
     m.add("CYCLE_METRIC_NAMES", CycleMetrics::NAMES.to_vec())?;
     m.add("TERMINATION_LIFT_ERROR", TERMINATION_LIFT_ERROR)?;
     m.add("TERMINATION_NUMERICAL_FAILURE", TERMINATION_NUMERICAL_FAILURE)?;
