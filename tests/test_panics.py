@@ -6,6 +6,8 @@ misses)."""
 
 from __future__ import annotations
 
+import copy
+
 import json
 import re
 from collections.abc import Callable, Iterator
@@ -63,17 +65,23 @@ def entry_points(tmp_path: Path) -> dict[str, Callable[[], Any]]:
         "TaskBatch.schedules": two.schedules,
         "TaskBatch.reset": lambda: two.reset([None, None]),
         "TaskBatch.step_one": lambda: one.step_one([0.0]),
-        "TaskBatch.step": lambda: two.step(np.zeros((2, 1))),
+        "TaskBatch.step_into": lambda: two.step_into(np.zeros((2, 1))),
+        "TaskBatch.ended": lambda: two.ended,
+        "TaskBatch.outputs": lambda: two.outputs,
+        "TaskBatch.__reduce__": two.__reduce__,
+        "TaskBatch.__deepcopy__": lambda: copy.deepcopy(two),
+        "_restore_batch": lambda: _core._restore_batch(*two.__reduce__()[1]),
     }
 
 
 #: The entry points that do their work with the GIL released.
-DETACHED = ("simulate", "TaskBatch.reset", "TaskBatch.step_one", "TaskBatch.step")
+DETACHED = ("simulate", "TaskBatch.reset", "TaskBatch.step_one", "TaskBatch.step_into")
 
 
 def test_the_table_lists_every_entry_point_of_the_module(tmp_path: Path) -> None:
     functions = {name for name, f in vars(_core).items() if callable(f) and not isinstance(f, type)}
     methods = {f"TaskBatch.{name}" for name in dir(_core.TaskBatch) if not name.startswith("_")}
+    methods |= {"TaskBatch.__reduce__", "TaskBatch.__deepcopy__"}
     assert functions - {"_inject_panic"} | methods | {"TaskBatch()"} == set(entry_points(tmp_path))
 
 

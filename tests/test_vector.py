@@ -93,7 +93,7 @@ def test_same_step_autoreset_returns_the_reset_observation_and_the_final_one() -
     assert info["final_info"]["tracking"][0] == single_info["tracking"]
     assert not info["_tracking"].any(), "the step's own info belongs to the final info"
     with pytest.raises(ValueError, match="autoreset_mode"):
-        fvvha_gym.ValveLiftVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.DISABLED)
+        fvvha_gym.ValveLiftVectorEnv(num_envs=2, autoreset_mode="sometimes")
 
 
 def test_cycle_metrics_arrive_as_masked_arrays() -> None:
@@ -183,7 +183,7 @@ def test_vector_env_needs_a_reset_before_stepping_and_refuses_use_after_close() 
     assert np.isfinite(obs).all()
     vec.close()
     vec.close()  # closing twice is harmless
-    for use in (lambda: vec.step(np.zeros((2, 1))), lambda: vec.reset(seed=0), vec.true_params):
+    for use in (lambda: vec.step(np.zeros((2, 1))), lambda: vec.reset(seed=0), lambda: vec.true_params):
         with pytest.raises(gym.error.ClosedEnvironmentError, match="closed"):
             use()
 

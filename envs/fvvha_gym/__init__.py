@@ -15,6 +15,7 @@ import gymnasium
 import numpy as np
 
 from . import _config, _core
+from ._errors import invalid_input
 from ._config import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, RANDOMIZATION_V2, ParamsArg, episode_steps
 from ._core import (
     DEFAULT_FAILURE_PENALTY,
@@ -125,7 +126,7 @@ def default_params() -> dict[str, float]:
 def parameter_info() -> dict[str, dict[str, Any]]:
     """Per parameter: ``symbol``, ``unit``, ``default``, ``allowed`` range (as
     text, and as ``min`` and ``max``, both inclusive) and ``source``."""
-    return dict(_core.parameter_info())
+    return {name: dict(entry) for name, entry in _core.parameter_info().items()}
 
 
 class Simulation(NamedTuple):
@@ -186,7 +187,7 @@ def simulate(
         task = {**native.task_kwargs(), **kwargs}
         trained_on = task.pop("baseline", "bif")
         if baseline is not None and baseline != trained_on:
-            raise ValueError(f"policy {native.name!r} acts on top of baseline {trained_on!r}, not baseline={baseline!r}")
+            raise invalid_input(f"policy {native.name!r} acts on top of baseline {trained_on!r}, not baseline={baseline!r}", field="baseline", value=baseline, allowed=repr(trained_on))
         if params is not None:
             task["params"] = params
         config = _config.build_config(baseline=trained_on, scenario=scenario, **task)
@@ -197,11 +198,14 @@ def simulate(
         record_every=_config._integer("record_every", record_every),
         policy=None if native is None else native._core,
     )
-    cycle_rows = out.pop("cycles")
-    code, failure = out.pop("termination"), out.pop("failure")
-    termination = TERMINATION_REASONS.get(code)
-    cycles_out = [cycle_info([row[name] for name in CYCLE_METRIC_NAMES]) for row in cycle_rows]
-    return Simulation(trajectory=dict(out), cycles=cycles_out, termination=termination, failure=failure)
+    trajectory = {key: out[key] for key in TRAJECTORY_KEYS}  # type: ignore[literal-required]
+    termination = TERMINATION_REASONS.get(out["termination"])
+    cycles_out = [cycle_info([row[name] for name in CYCLE_METRIC_NAMES]) for row in out["cycles"]]
+    return Simulation(trajectory=trajectory, cycles=cycles_out, termination=termination, failure=out["failure"])
+
+
+#: The recorded signals of a simulation, in SI units.
+TRAJECTORY_KEYS = ("time", "lift", "velocity", "p_b", "p_c", "p_d", "spool", "reference", "command", "baseline_command")
 
 
 def plant_rhs(state: Any, valve_opening: float, params: ParamsArg = None) -> np.ndarray:
@@ -210,7 +214,7 @@ def plant_rhs(state: Any, valve_opening: float, params: ParamsArg = None) -> np.
     State: lift [m], velocity [m/s], P_B, P_C, P_D [Pa], LuGre bristle deflection [m]."""
     array = np.asarray(state, dtype=np.float64)
     if array.shape != (6,):
-        raise ValueError(f"state must have shape (6,), got {array.shape}")
+        raise invalid_input(f"state must have shape (6,), got {array.shape}", field="state", value=array.shape, allowed="shape (6,)")
     opening = _config._number("valve_opening", valve_opening)
     return _core.plant_rhs(array.tolist(), opening, _config.resolve_params(params))
 

@@ -23,6 +23,7 @@ from typing import Any, Union
 import numpy as np
 
 from . import _core
+from ._errors import invalid_input
 
 ACTION_MODES = ("residual", "gains", "residual+gains")
 BASELINES = ("bif", "nobif", "pid", "bif+ilc", "none")
@@ -122,7 +123,7 @@ def current_names(kwargs: Mapping[str, Any], renamed: Mapping[str, str] = RENAME
         if old not in out:
             continue
         if new in out:
-            raise _core.InvalidInputError(f"{old} is the old name of {new}: pass {new} only, not both")
+            raise invalid_input(f"{old} is the old name of {new}: pass {new} only, not both", field=old, value=kwargs[old], allowed=f"{new} alone")
         if warn:
             warnings.warn(
                 f"{old} is renamed {new}; the old name will be removed in the next release (fvvha-gym {RENAMED_UNTIL})",
@@ -135,7 +136,8 @@ def current_names(kwargs: Mapping[str, Any], renamed: Mapping[str, str] = RENAME
 
 def _choice(name: str, value: Any, allowed: Sequence[str]) -> str:
     if not isinstance(value, str) or value not in allowed:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+        choices = ", ".join(map(repr, allowed))
+        raise invalid_input(f"{name} must be one of {choices}, got {value!r}", field=name, value=value, allowed=choices)
     return value
 
 
@@ -160,7 +162,7 @@ def _number(name: str, value: Any, *, positive: bool = False, minimum: float | N
     number = _real(name, value)
     if not math.isfinite(number) or (positive and number <= 0) or (minimum is not None and number < minimum):
         bound = " and > 0" if positive else f" and >= {minimum}" if minimum is not None else ""
-        raise ValueError(f"{name} must be finite{bound}, got {value!r}")
+        raise invalid_input(f"{name} must be finite{bound}, got {value!r}", field=name, value=value, allowed=f"finite{bound}")
     return number
 
 
@@ -176,10 +178,11 @@ MAX_INTEGER = 2**63 - 1
 
 def _integer(name: str, value: Any, minimum: int = 1) -> int:
     """An integer (Python or NumPy; not bool) >= `minimum`; the core checks the upper bounds."""
+    allowed = f"an integer >= {minimum} and below 2**63"
     if not (_is_real(value) and isinstance(value, numbers.Integral)) or int(value) < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise invalid_input(f"{name} must be an integer >= {minimum}, got {value!r}", field=name, value=value, allowed=allowed)
     if int(value) > MAX_INTEGER:
-        raise ValueError(f"{name} must be an integer >= {minimum} and below 2**63, got {value!r}")
+        raise invalid_input(f"{name} must be {allowed}, got {value!r}", field=name, value=value, allowed=allowed)
     return int(value)
 
 
@@ -223,7 +226,7 @@ def resolve_gains(gains: Any, valve: str = "default") -> dict[str, Any]:
         if not os.path.isfile(path):
             message = f"gains must be one of {', '.join(map(repr, GAIN_SETS))} or a gain file; no file {path!r}"
             looks_like_a_path = isinstance(gains, os.PathLike) or os.sep in path or path.endswith(".toml")
-            raise FileNotFoundError(message) if looks_like_a_path else ValueError(message)
+            raise FileNotFoundError(message) if looks_like_a_path else invalid_input(message, field="gains", value=path, allowed=f"{', '.join(map(repr, GAIN_SETS))} or a gain file")
         text = _core.load_gains(path)
     else:
         raise TypeError(f"gains must be one of {', '.join(map(repr, GAIN_SETS))} or a gain file path, got {type(gains).__name__}")
@@ -236,7 +239,7 @@ def _cycle(i: int, spec: Any) -> dict[str, float]:
     known = {"rpm", "lift_mm", *PAPER_CYCLE}
     unknown = set(spec) - known
     if unknown or not {"rpm", "lift_mm"} <= set(spec):
-        raise ValueError(f"scenario[{i}] needs rpm and lift_mm and may have {sorted(PAPER_CYCLE)}; got {sorted(spec)}")
+        raise invalid_input(f"scenario[{i}] needs rpm and lift_mm and may have {sorted(PAPER_CYCLE)}; got {sorted(spec)}", field=f"scenario[{i}]", value=sorted(spec), allowed=f"rpm, lift_mm and any of {sorted(PAPER_CYCLE)}")
     full = {**PAPER_CYCLE, **spec}
     return {
         "rpm": _number(f"scenario[{i}].rpm", full["rpm"]),
@@ -262,7 +265,7 @@ def _scenario(scenario: Any, engine_speed_rpm: Any, lift_mm: Any) -> dict[str, A
         return {"kind": kind}
     if isinstance(scenario, Sequence) and len(scenario) > 0:
         return {"kind": "schedule", "cycles": [_cycle(i, c) for i, c in enumerate(scenario)]}
-    raise ValueError(f"scenario must be one of {', '.join(map(repr, SCENARIOS))} or a non-empty list of cycles, got {scenario!r}")
+    raise invalid_input(f"scenario must be one of {', '.join(map(repr, SCENARIOS))} or a non-empty list of cycles, got {scenario!r}", field="scenario", value=scenario, allowed=f"{', '.join(map(repr, SCENARIOS))} or a non-empty list of cycles")
 
 
 def _sensors(sensor_noise: str | os.PathLike[str] | Mapping[str, Any] | None) -> dict[str, dict[str, float]]:
@@ -271,7 +274,7 @@ def _sensors(sensor_noise: str | os.PathLike[str] | Mapping[str, Any] | None) ->
     if isinstance(sensor_noise, (str, os.PathLike)):
         spec = os.fspath(sensor_noise)
         if spec not in SENSOR_SETS and not os.path.isfile(spec):
-            raise ValueError(f"sensor_noise must be one of {', '.join(map(repr, SENSOR_SETS))}, a sensor file or a mapping; no file {spec!r}")
+            raise invalid_input(f"sensor_noise must be one of {', '.join(map(repr, SENSOR_SETS))}, a sensor file or a mapping; no file {spec!r}", field="sensor_noise", value=spec, allowed=f"{', '.join(map(repr, SENSOR_SETS))}, a sensor file or a mapping")
         return dict(json.loads(_core.sensors(spec)))
     if not isinstance(sensor_noise, Mapping):
         raise TypeError("sensor_noise must be \"ideal\", \"default\", a sensor file or a mapping of channel -> noise std or {noise_std, quantum}")
@@ -281,7 +284,7 @@ def _sensors(sensor_noise: str | os.PathLike[str] | Mapping[str, Any] | None) ->
         if isinstance(spec, Mapping):
             unknown = set(spec) - {"noise_std", "quantum"}
             if unknown:
-                raise ValueError(f"sensor_noise[{channel!r}]: unknown keys {sorted(unknown)}")
+                raise invalid_input(f"sensor_noise[{channel!r}]: unknown keys {sorted(unknown)}", field=f"sensor_noise[{channel!r}]", value=sorted(unknown), allowed="noise_std, quantum")
             out[channel] = {k: _number(f"sensor_noise[{channel!r}].{k}", v, minimum=0.0) for k, v in spec.items()}
         else:
             out[channel] = {"noise_std": _number(f"sensor_noise[{channel!r}]", spec, minimum=0.0)}
@@ -295,7 +298,7 @@ def _estimator(estimator: str | Mapping[str, Any]) -> dict[str, Any]:
         raise TypeError(f"estimator must be one of {', '.join(map(repr, ESTIMATORS))} or a mapping with keys {list(ESTIMATOR_KEYS)}")
     unknown = set(estimator) - set(ESTIMATOR_KEYS)
     if unknown:
-        raise ValueError(f"estimator: unknown keys {sorted(unknown)}; known: {list(ESTIMATOR_KEYS)}")
+        raise invalid_input(f"estimator: unknown keys {sorted(unknown)}; known: {list(ESTIMATOR_KEYS)}", field="estimator", value=sorted(unknown), allowed=", ".join(ESTIMATOR_KEYS))
     out: dict[str, Any] = {"kind": _choice("estimator['kind']", estimator.get("kind", "measured"), ESTIMATORS)}
     for key in ESTIMATOR_KEYS[1:]:
         if key in estimator:
@@ -346,7 +349,7 @@ def _task_config(
     weights = dict(reward_weights or {})
     unknown = set(weights) - set(REWARD_TERMS)
     if unknown:
-        raise ValueError(f"reward_weights: unknown terms {sorted(unknown)}; known: {list(REWARD_TERMS)}")
+        raise invalid_input(f"reward_weights: unknown terms {sorted(unknown)}; known: {list(REWARD_TERMS)}", field="reward_weights", value=sorted(unknown), allowed=", ".join(REWARD_TERMS))
     if randomize is not None and not isinstance(randomize, Mapping):
         raise TypeError("randomize must be a mapping of parameter name -> (low, high) factor range")
     return {

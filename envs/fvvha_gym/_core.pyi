@@ -1,7 +1,7 @@
 """The Rust extension module of fvvha_gym (private: use the package's API)."""
 
 import os
-from typing import Any, ClassVar, TypedDict, final, type_check_only
+from typing import Any, TypedDict, final, type_check_only
 
 import numpy as np
 import numpy.typing as npt
@@ -51,11 +51,11 @@ FLAG_ROWS: list[str]
 @type_check_only
 class _Details:
     # Every exception of the core answers these (None where they do not apply).
-    field: ClassVar[str | None]
-    fields: ClassVar[tuple[str, ...] | None]
-    value: ClassVar[Any]
-    allowed: ClassVar[str | None]
-    path: ClassVar[str | None]
+    field: str | None
+    fields: tuple[str, ...] | None
+    value: Any
+    allowed: str | None
+    path: str | None
 
 class InvalidParameterError(ValueError, _Details):
     """A plant parameter is unknown, out of range or inconsistent."""

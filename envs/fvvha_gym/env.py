@@ -49,9 +49,9 @@ def as_actions(action: Any, num_envs: int, action_dim: int, *, batched: bool) ->
         raise TypeError(f"action must be numeric, got {type(action).__name__}: {error}") from None
     expected = (num_envs, action_dim) if batched else (action_dim,)
     if array.shape != expected:
-        raise ValueError(f"action has shape {array.shape}, expected {expected}")
+        raise invalid_input(f"action has shape {array.shape}, expected {expected}", field="action", value=array.shape, allowed=f"shape {expected}")
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"action must be finite, got {array.tolist()}")
+        raise invalid_input(f"action must be finite, got {array.tolist()}", field="action", value=array.tolist(), allowed="finite")
     return array.reshape(num_envs, action_dim)
 
 
@@ -214,7 +214,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise invalid_input(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}", field="render_mode", value=render_mode, allowed="None, 'rgb_array' or 'human'")
         self.render_mode = render_mode
         self._kwargs = dict(kwargs)
         self._config = _config.build_config(**kwargs)
@@ -242,7 +242,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         check_options(options)
         if seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+                raise invalid_input(f"seed must be a non-negative integer, got {seed!r}", field="seed", value=repr(seed), allowed="a non-negative integer")
             seed = int(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:

@@ -11,6 +11,7 @@ import gymnasium
 import numpy as np
 
 from . import _config, _core
+from ._errors import invalid_input
 
 #: Environment arguments that set an episode (scenario, length, plant draw,
 #: sensors) rather than the agent's task: a policy's training run does not
@@ -22,7 +23,7 @@ def training_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any
     """The environment arguments of a training run: the id's registered ones
     under the run's own (a record's old argument names read as the new ones)."""
     if env_id not in gymnasium.registry:
-        raise ValueError(f"unknown environment id {env_id!r}")
+        raise invalid_input(f"unknown environment id {env_id!r}", field="env_id", value=env_id, allowed="a registered fvvha_gym id")
     return {**gymnasium.spec(env_id).kwargs, **_config.current_names(env_kwargs, warn=False)}
 
 
@@ -70,9 +71,10 @@ class NativePolicy:
         if array.dtype not in (np.float32, np.float64):
             raise TypeError(f"obs must be a float32 or float64 array, got dtype {array.dtype}")
         if array.ndim not in (1, 2) or array.shape[-1] != self.obs_dim:
-            raise _core.InvalidInputError(
-                f"obs must have shape ({self.obs_dim},) or (n, {self.obs_dim}), got {array.shape}"
+            raise invalid_input(
+                f"obs must have shape ({self.obs_dim},) or (n, {self.obs_dim}), got {array.shape}",
+                field="obs", value=array.shape, allowed=f"shape ({self.obs_dim},) or (n, {self.obs_dim})",
             )
-        batch = np.ascontiguousarray(array.reshape(-1, self.obs_dim), dtype=np.float64)
-        actions = self._core.predict(batch).astype(array.dtype, copy=False)
+        # The core reads float32 and float64 rows in place, without a copy.
+        actions = self._core.predict(array.reshape(-1, self.obs_dim)).astype(array.dtype, copy=False)
         return actions[0] if array.ndim == 1 else actions

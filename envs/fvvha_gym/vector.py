@@ -22,7 +22,7 @@ def validate_vector_params(params: Sequence[Any] | None, num_envs: int) -> list[
     if params is None:
         return [None] * num_envs
     if isinstance(params, (str, Mapping)) or len(params) != num_envs:
-        raise ValueError(f"params_per_env must be a list of num_envs ({num_envs}) parameter files or mappings")
+        raise invalid_input(f"params_per_env must be a list of num_envs ({num_envs}) parameter files or mappings", field="params_per_env", value=type(params).__name__, allowed=f"a list of {num_envs} parameter files or mappings")
     return list(params)
 
 
@@ -39,7 +39,7 @@ def make_batch(
     if num_threads is not None:
         num_threads = _config._integer("num_threads", num_threads)
     if params_per_env is not None and "params" in kwargs:
-        raise ValueError("pass either params or params_per_env, not both")
+        raise invalid_input("pass either params or params_per_env, not both", field="params_per_env", allowed="params or params_per_env, not both")
     configs = [
         _config.to_json(_config.build_config(**kwargs, **({} if p is None else {"params": p}), max_episode_steps=max_episode_steps))
         for p in validate_vector_params(params_per_env, num_envs)
@@ -56,17 +56,17 @@ def seed_list(seed: int | Sequence[int] | None, num_envs: int) -> list[int | Non
     if seed is None:
         return [None] * num_envs
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer, Sequence)):
-        raise ValueError(f"seed must be an integer or a list of integers, got {seed!r}")
+        raise invalid_input(f"seed must be an integer or a list of integers, got {seed!r}", field="seed", value=repr(seed), allowed="a non-negative integer or a list of them")
     if isinstance(seed, (int, np.integer)):
         if seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed}")
+            raise invalid_input(f"seed must be a non-negative integer, got {seed}", field="seed", value=int(seed), allowed="a non-negative integer")
         return [int(seed) + i for i in range(num_envs)]
     seeds = list(seed)
     if len(seeds) != num_envs:
-        raise ValueError(f"seed: need {num_envs} seeds, got {len(seeds)}")
+        raise invalid_input(f"seed: need {num_envs} seeds, got {len(seeds)}", field="seed", value=len(seeds), allowed=f"{num_envs} seeds")
     for s in seeds:
         if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
-            raise ValueError(f"seeds must be non-negative integers or None, got {s!r}")
+            raise invalid_input(f"seeds must be non-negative integers or None, got {s!r}", field="seed", value=repr(s), allowed="non-negative integers or None")
     return [None if s is None else int(s) for s in seeds]
 
 
@@ -159,7 +159,7 @@ class ValveLiftVectorEnv(VectorEnv):
         **kwargs: Any,
     ) -> None:
         if "render_mode" in kwargs and kwargs.pop("render_mode") is not None:
-            raise ValueError("the vector environment does not render; use the single environment")
+            raise invalid_input("the vector environment does not render; use the single environment", field="render_mode", allowed="None")
         mode = next((m for m in AUTORESET if autoreset_mode in (m, m.value)), None)
         if mode is None:
             raise invalid_input(

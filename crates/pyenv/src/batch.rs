@@ -113,15 +113,25 @@ impl TaskBatch {
         py: Python<'_>,
         f: impl Fn(usize, &mut Task, &mut bool) -> Result<R, Error> + Send + Sync,
     ) -> PyResult<Vec<R>> {
-        let (tasks, flags) = (&mut self.tasks, &mut self.ended);
-        let pool = self.pool.as_ref().filter(|pool| tasks.len() >= 4 * pool.current_num_threads());
-        detached(py, move || match pool {
-            Some(pool) => pool.install(|| {
-                tasks.par_iter_mut().zip(flags.par_iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect()
-            }),
-            None => tasks.iter_mut().zip(flags.iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect(),
-        })
+        for_each(py, &mut self.tasks, &mut self.ended, self.pool.as_ref(), f)
     }
+}
+
+/// [`TaskBatch::for_each`] on the batch's parts, so that `f` may borrow its other fields.
+fn for_each<R: Send>(
+    py: Python<'_>,
+    tasks: &mut [Task],
+    flags: &mut [bool],
+    pool: Option<&rayon::ThreadPool>,
+    f: impl Fn(usize, &mut Task, &mut bool) -> Result<R, Error> + Send + Sync,
+) -> PyResult<Vec<R>> {
+    let pool = pool.filter(|pool| tasks.len() >= 4 * pool.current_num_threads());
+    detached(py, move || match pool {
+        Some(pool) => pool.install(|| {
+            tasks.par_iter_mut().zip(flags.par_iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect()
+        }),
+        None => tasks.iter_mut().zip(flags.iter_mut()).enumerate().map(|(i, (t, r))| f(i, t, r)).collect(),
+    })
 }
 
 #[pymethods]
@@ -447,8 +457,8 @@ impl TaskBatch {
             }
         }
         let action_dim = self.tasks[0].action_dim();
-        let actions = std::mem::take(&mut self.actions);
-        let results = self.for_each(py, |i, task, ended| {
+        let actions = &self.actions;
+        let results = for_each(py, &mut self.tasks, &mut self.ended, self.pool.as_ref(), |i, task, ended| {
             if restarting[i] || *ended {
                 return Ok(None);
             }
@@ -462,9 +472,8 @@ impl TaskBatch {
                 *ended = true;
             }
             Ok(Some((outcome, final_obs)))
-        });
-        self.actions = actions;
-        self.write_outputs(py, results?)
+        })?;
+        self.write_outputs(py, results)
     }
 
     /// Writes a step's results into the output arrays.

@@ -227,7 +227,12 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         sensors: if arbitrary { decode_sensors(r) } else { SensorConfig::default() },
         controller_options: decode_options(r),
         reward: if r.u8() % 4 == 0 {
-            RewardWeights { tracking: number(r, 0.0, 1e6), effort: number(r, 0.0, 1e6), seating: number(r, 0.0, 1e6) }
+            RewardWeights {
+                tracking: number(r, 0.0, 1e6),
+                effort: number(r, 0.0, 1e6),
+                seating: number(r, 0.0, 1e6),
+                failure: number(r, 0.0, 1e6),
+            }
         } else {
             RewardWeights::default()
         },
@@ -260,14 +265,15 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
                 continue;
             }
             Err(other) => {
-                // Gain schedules can be rejected (an overflowing gain), by name.
-                Tally::add(&TALLY.typed_errors, 1);
-                check!(matches!(other, Error::InvalidInput { .. }), "unexpected error from a step: {other}");
+                // A finite action of a validated task always steps: its gain
+                // factors' extremes were checked with the configuration.
+                check!(false, "a finite action was refused: {other}");
                 continue;
             }
         };
         Tally::add(&TALLY.task_steps, 1);
-        check!(outcome.reward.is_finite(), "non-finite reward {outcome:?}");
+        let terms = [outcome.reward, outcome.tracking, outcome.effort, outcome.seating, outcome.failure];
+        check!(terms.iter().all(|&t| (t as f32).is_finite()), "a reward or term non-finite in f32: {outcome:?}");
         check!(
             task.observation().iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND),
             "observation out of bounds: {:?}",
