@@ -117,6 +117,8 @@ bench-python: setup
 	$(PY) -m pip install -q --no-deps --force-reinstall .
 	@touch $(BUILD_STAMP)
 	$(PY) tests/benchmarks/throughput.py
+	$(PY) tests/benchmarks/pickling.py
+	PYTHONPATH=. $(PY) tests/benchmarks/evaluation_autoreset.py
 
 lint:
 	$(CARGO) fmt --all --check

@@ -192,8 +192,9 @@ class ValveLiftVectorEnv(VectorEnv):
         self._stepped = flags[FLAG_ROW["stepped"]]
         self._cycle_mask = flags[FLAG_ROW["cycle"]]
         self._final_mask = flags[FLAG_ROW["final"]]
-        self._all_copies = np.ones(self.num_envs, dtype=bool)
-        self._all_copies.flags.writeable = False
+        all_copies = np.ones(self.num_envs, dtype=bool)
+        all_copies.flags.writeable = False
+        self._all_masks = dict.fromkeys(MASK_KEYS, all_copies)
 
     # Pickled by the batch's snapshot; the views are rebound to the new batch.
     def __getstate__(self) -> dict[str, Any]:
@@ -227,24 +228,30 @@ class ValveLiftVectorEnv(VectorEnv):
         return obs, {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        batch = open_batch(self, "step()")
+        batch = self._batch
+        if batch is None or self.closed:
+            open_batch(self, "step()")
         if self._needs_reset:
             raise ResetNeeded("Cannot call step() before reset(): call reset() first")
-        if type(actions) is not np.ndarray or actions.dtype not in FLOATS:
+        if type(actions) is not np.ndarray or actions.dtype.kind != "f":
             actions = as_actions(actions, self.num_envs, batch.action_dim, batched=True)
         any_cycle, any_terminated, any_final, all_stepped, failures = batch.step_into(actions)
         values = self._info_values.copy()
-        rare = (any_cycle, any_terminated, failures)
-        if self.autoreset_mode is AutoresetMode.SAME_STEP:
+        if all_stepped and not (any_cycle or any_terminated or any_final):
+            # The common step: every copy stepped, nothing ended.
+            info = dict(zip(STEP_INFO_KEYS, values))
+            info.update(self._all_masks)
+        elif self.autoreset_mode is AutoresetMode.SAME_STEP:
+            rare = (any_cycle, any_terminated, failures)
             done = self._final_mask.copy()
-            info = step_info(self._out, values, self._all_copies if not any_final else ~done, *rare)
+            info = step_info(self._out, values, ~done, *rare)
             if any_final:
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
                     final_obs[i] = self._out["final_obs"][i].copy()
                 info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(self._out, values, done, *rare), _final_info=done)
         else:
-            info = step_info(self._out, values, self._all_copies if all_stepped else self._stepped.copy(), *rare)
+            info = step_info(self._out, values, self._stepped.copy(), any_cycle, any_terminated, failures)
         if not self.copy:
             return self._obs, self._reward, self._terminated, self._truncated, info
         return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
@@ -254,9 +261,7 @@ class ValveLiftVectorEnv(VectorEnv):
 
 
 #: Attributes of the vector environment that view the batch's arrays.
-VIEWS = ("_out", "_obs", "_reward", "_info_values", "_terminated", "_truncated", "_stepped", "_cycle_mask", "_final_mask", "_all_copies")
-#: The action dtypes the core reads in place.
-FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
+VIEWS = ("_out", "_obs", "_reward", "_info_values", "_terminated", "_truncated", "_stepped", "_cycle_mask", "_final_mask", "_all_masks")
 #: Info keys of the masks of the step values.
 MASK_KEYS = tuple(f"_{key}" for key in STEP_INFO_KEYS)
 

@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -101,6 +102,10 @@ def main() -> None:
     two, one = by[("Rust vector env", 64)], by[("Rust vector env, 1 thread", 64)]
     print(f"\nvector env at 64 copies: {two / one:.2f}x its one-thread throughput on {fvvha_gym.ValveLiftVectorEnv(num_envs=1).num_threads} threads; "
           f"{two / by[('SyncVectorEnv of single envs', 64)]:.1f}x SyncVectorEnv; {two / by[('NumPy plant + BIF', 64)]:.0f}x NumPy")
+    # Alternating pairs: on a shared machine a single pair's ratio varies by +-20 %.
+    ratios = [rust_vector(1, s / 2) / single_env(s / 2) for _ in range(7)]
+    print(f"vector env with 1 copy: {statistics.median(ratios):.2f}x the single env (median of 7 alternating pairs, "
+          f"{min(ratios):.2f}-{max(ratios):.2f})")
 
 
 if __name__ == "__main__":

@@ -405,16 +405,17 @@ impl TaskBatch {
                 format!("action has shape {shape}, expected [{n}, {action_dim}] (num_envs x action_dim)"),
             )
         };
+        // SAFETY (both views): the GIL is held and no Python code runs while
+        // the actions are copied out, so nothing writes the array meanwhile;
+        // numpy's borrow tracking would cost more than the copy.
         if let Ok(array) = actions.cast::<PyArray2<f64>>() {
-            let array = array.try_readonly().map_err(|e| PyRuntimeError::new_err(format!("action: {e}")))?;
-            let view = array.as_array();
+            let view = unsafe { array.as_array() };
             if view.shape() != [n, action_dim] {
                 return Err(shape_error(format!("{:?}", view.shape())));
             }
             self.actions.iter_mut().zip(view.iter()).for_each(|(a, &v)| *a = v);
         } else if let Ok(array) = actions.cast::<PyArray2<f32>>() {
-            let array = array.try_readonly().map_err(|e| PyRuntimeError::new_err(format!("action: {e}")))?;
-            let view = array.as_array();
+            let view = unsafe { array.as_array() };
             if view.shape() != [n, action_dim] {
                 return Err(shape_error(format!("{:?}", view.shape())));
             }
