@@ -37,7 +37,7 @@ pub enum Error {
     #[error("invalid configuration: {message}")]
     ConfigSyntax { message: String },
     /// Configuration entries that are valid alone but not together.
-    #[error("invalid configuration: {fields}: {reason}")]
+    #[error("invalid configuration: {reason}")]
     IncompatibleOptions { fields: &'static str, reason: String },
     /// A randomization range of one parameter that is not a factor range.
     #[error("invalid configuration: randomize[{field:?}] = [{low}, {high}]: must be {allowed}")]
@@ -47,7 +47,7 @@ pub enum Error {
     #[error("invalid configuration: randomize: the corner {corner} is infeasible: {reason}")]
     InfeasibleRandomization { fields: Vec<String>, corner: String, reason: String },
     /// An analysis or experiment asked of a setup it does not apply to.
-    #[error("{operation}: {reason}")]
+    #[error("invalid configuration: {reason}")]
     Unsupported { operation: &'static str, reason: String },
     /// A state snapshot that could not be encoded or decoded.
     #[error("snapshot: {message}")]

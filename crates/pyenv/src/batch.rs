@@ -371,10 +371,12 @@ impl TaskBatch {
             None => (rayon::current_num_threads() > 1).then(|| rayon::current_num_threads().min(MAX_THREADS)),
         };
         if tasks.iter().any(|t| t.obs_dim() != tasks[0].obs_dim() || t.action_dim() != tasks[0].action_dim()) {
-            return Err(to_py(Error::IncompatibleOptions {
-                fields: "action_mode",
-                reason: "all environments of a batch need the same action_mode".into(),
-            }));
+            return Err(invalid_input(
+                "action_mode",
+                Value::None,
+                "the same action_mode for every environment",
+                "all environments of a batch need the same action_mode".into(),
+            ));
         }
         let pool = pool
             .map(|n| rayon::ThreadPoolBuilder::new().num_threads(n).build())

@@ -329,7 +329,7 @@ impl CostFunction for Counted<'_> {
 }
 
 fn tuning_error(e: argmin::core::Error) -> Error {
-    Error::Unsupported { operation: "gain tuning", reason: e.to_string() }
+    Error::Unsupported { operation: "gain tuning", reason: format!("gain tuning: {e}") }
 }
 
 /// What one search found.
