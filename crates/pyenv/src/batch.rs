@@ -326,8 +326,11 @@ pub(crate) fn restore_batch(
         if snapshots.is_empty() || snapshots.len() > MAX_ENVS || ended.len() != snapshots.len() {
             return Err(to_py(Error::Snapshot { message: "the batch state is incomplete".into() }));
         }
-        let tasks =
-            snapshots.iter().map(|s| Task::from_snapshot(s.as_bytes())).collect::<Result<Vec<_>, _>>().map_err(to_py)?;
+        let tasks = snapshots
+            .iter()
+            .map(|s| Task::from_snapshot(s.as_bytes()))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(to_py)?;
         let mut batch = TaskBatch::build(py, tasks, autoreset, num_threads)?;
         batch.ended = ended;
         Ok(batch)
@@ -448,10 +451,10 @@ impl TaskBatch {
         let autoreset = self.autoreset;
         // NEXT_STEP: the step after an episode ended starts the next one;
         // all are built before any starts (see `reset`).
-        let restarting: Vec<bool> =
-            self.ended.iter().map(|&ended| ended && autoreset == Autoreset::NextStep).collect();
+        let restarting: Vec<bool> = self.ended.iter().map(|&ended| ended && autoreset == Autoreset::NextStep).collect();
         if restarting.contains(&true) {
-            let episodes = self.for_each(py, |i, task, _| restarting[i].then(|| task.next_episode(None)).transpose())?;
+            let episodes =
+                self.for_each(py, |i, task, _| restarting[i].then(|| task.next_episode(None)).transpose())?;
             for ((task, ended), episode) in self.tasks.iter_mut().zip(&mut self.ended).zip(episodes) {
                 if let Some(episode) = episode {
                     task.begin(episode);
@@ -493,7 +496,8 @@ impl TaskBatch {
         // held (Python code cannot run between here and the end of this
         // function); this skips numpy's borrow tracking, a few hundred
         // nanoseconds per array and step.
-        let (mut obs, mut values, mut flags) = unsafe { (obs.as_array_mut(), values.as_array_mut(), flags.as_array_mut()) };
+        let (mut obs, mut values, mut flags) =
+            unsafe { (obs.as_array_mut(), values.as_array_mut(), flags.as_array_mut()) };
         let (mut codes, mut cycle, mut final_obs) =
             unsafe { (codes.as_array_mut(), cycle.as_array_mut(), final_obs.as_array_mut()) };
         let (mut any_cycle, mut any_terminated, mut any_final, mut all_stepped) = (false, false, false, true);
@@ -527,8 +531,11 @@ impl TaskBatch {
             if message.is_some() {
                 failures.get_or_insert_with(|| vec![None; n])[i] = message;
             }
-            (any_cycle, any_terminated, any_final) =
-                (any_cycle || completed.is_some(), any_terminated || code != TERMINATION_NONE, any_final || step_flags[4]);
+            (any_cycle, any_terminated, any_final) = (
+                any_cycle || completed.is_some(),
+                any_terminated || code != TERMINATION_NONE,
+                any_final || step_flags[4],
+            );
         }
         Ok((any_cycle, any_terminated, any_final, all_stepped, failures))
     }

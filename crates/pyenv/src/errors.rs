@@ -30,7 +30,12 @@ create_exception!(
     "A policy file is missing, truncated, altered or inconsistent (shapes, non-finite weights)."
 );
 
-create_exception!(_core, SnapshotError, PyValueError, "A pickled environment state is truncated, altered or of another version.");
+create_exception!(
+    _core,
+    SnapshotError,
+    PyValueError,
+    "A pickled environment state is truncated, altered or of another version."
+);
 
 /// The attributes every exception of this module carries (None where they do
 /// not apply): `field` (the argument, parameter or configuration entry),
@@ -60,7 +65,11 @@ impl Details {
         Self { fields: vec![field.into()], value: Some(value), allowed: Some(allowed.into()), path: None }
     }
     fn fields(fields: &str, allowed: impl Into<String>) -> Self {
-        Self { fields: fields.split(", ").map(String::from).collect(), allowed: Some(allowed.into()), ..Self::default() }
+        Self {
+            fields: fields.split(", ").map(String::from).collect(),
+            allowed: Some(allowed.into()),
+            ..Self::default()
+        }
     }
     fn path(path: &str) -> Self {
         Self { path: Some(path.to_string()), ..Self::default() }
@@ -76,7 +85,9 @@ pub(crate) fn raise<T: PyTypeInfo>(message: String, details: Details) -> PyErr {
             None | Some(Value::None) => py.None(),
             Some(Value::Number(v)) => v.into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
             Some(Value::Text(v)) => v.into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
-            Some(Value::Pair(a, b)) => (a, b).into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
+            Some(Value::Pair(a, b)) => {
+                (a, b).into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None())
+            }
         };
         let fields = PyTuple::new(py, &details.fields).map(|t| t.into_any().unbind()).unwrap_or_else(|_| py.None());
         let attributes = [
@@ -147,7 +158,9 @@ pub(crate) fn to_py(error: Error) -> PyErr {
             let fields = serde_field(&parser).into_iter().collect();
             raise::<InvalidInputError>(message, Details { fields, ..Details::default() })
         }
-        Error::IncompatibleOptions { fields, reason } => raise::<InvalidInputError>(message, Details::fields(fields, reason)),
+        Error::IncompatibleOptions { fields, reason } => {
+            raise::<InvalidInputError>(message, Details::fields(fields, reason))
+        }
         Error::InvalidRange { field, low, high, allowed } => raise::<InvalidInputError>(
             message,
             Details::field(format!("randomize.{field}"), Value::Pair(low, high), allowed),

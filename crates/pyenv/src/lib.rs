@@ -20,7 +20,7 @@ use fvvha_plant::closed_loop::metrics::CycleMetrics;
 use fvvha_plant::task::{DEFAULT_FAILURE_PENALTY, OBS_BOUND};
 use pyo3::prelude::*;
 
-use batch::{restore_batch, TaskBatch, FLAG_ROWS, VALUE_ROWS, TERMINATION_LIFT_ERROR, TERMINATION_NUMERICAL_FAILURE};
+use batch::{restore_batch, TaskBatch, FLAG_ROWS, TERMINATION_LIFT_ERROR, TERMINATION_NUMERICAL_FAILURE, VALUE_ROWS};
 use errors::{
     inject_panic, GainFileError, InternalError, InvalidInputError, InvalidParameterError, NumericalFailureError,
     ParameterFileError, PolicyFileError, SnapshotError, ERROR_ATTRIBUTES,

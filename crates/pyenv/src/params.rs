@@ -118,7 +118,12 @@ pub(crate) fn plant_rhs<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     guarded("plant_rhs", || {
         if let Some(bad) = state.iter().chain([&valve_opening]).find(|v| !v.is_finite()) {
-            return Err(invalid_input("state", Value::Number(*bad), "finite", format!("plant_rhs inputs must be finite, got {bad}")));
+            return Err(invalid_input(
+                "state",
+                Value::Number(*bad),
+                "finite",
+                format!("plant_rhs inputs must be finite, got {bad}"),
+            ));
         }
         let model = params_from(params).and_then(Model::new).map_err(to_py)?;
         let rate = fvvha_plant::plant_rhs(&PlantState::from_array(&state), valve_opening, &model);

@@ -64,14 +64,23 @@ impl NativePolicy {
 
     /// The actions of a batch of raw observations (rows, float32 or float64,
     /// read in place), with the GIL released; float64 actions.
-    fn predict<'py>(&mut self, py: Python<'py>, observations: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn predict<'py>(
+        &mut self,
+        py: Python<'py>,
+        observations: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         guarded("NativePolicy.predict", || {
             if let Ok(observations) = observations.extract::<PyReadonlyArray2<'py, f64>>() {
                 self.predict_rows(py, observations.as_array())
             } else if let Ok(observations) = observations.extract::<PyReadonlyArray2<'py, f32>>() {
                 self.predict_rows(py, observations.as_array())
             } else {
-                Err(invalid_input("obs", Value::None, "a 2-d float32 or float64 array", "obs must be a 2-d float32 or float64 array".into()))
+                Err(invalid_input(
+                    "obs",
+                    Value::None,
+                    "a 2-d float32 or float64 array",
+                    "obs must be a 2-d float32 or float64 array".into(),
+                ))
             }
         })
     }
@@ -92,7 +101,8 @@ impl NativePolicy {
         let actions = detached(py, move || -> Result<_, PolicyError> {
             let mut actions = Array2::<f64>::zeros((rows, action_dim));
             let mut row_values = vec![0.0; obs_dim];
-            for (row, (observation, mut action)) in observations.rows().into_iter().zip(actions.rows_mut()).enumerate() {
+            for (row, (observation, mut action)) in observations.rows().into_iter().zip(actions.rows_mut()).enumerate()
+            {
                 row_values.iter_mut().zip(observation).for_each(|(v, &o)| *v = o.into());
                 match policy.act(&row_values) {
                     Ok(values) => action.iter_mut().zip(values).for_each(|(a, v)| *a = *v),

@@ -94,10 +94,15 @@ fn run_simulation<'py>(
     // A policy's episode ends with an agent step, up to decimation - 1 ticks later.
     let samples = ((ticks + decimation as f64) / record_every as f64).ceil();
     if samples > MAX_RECORDED_SAMPLES {
-        return Err(invalid_input("record_every", Value::Number(record_every as f64), "at most 1e6 samples in all", format!(
-            "simulate: recording every {record_every} of {ticks:.3e} ticks is {samples:.3e} samples; at most \
+        return Err(invalid_input(
+            "record_every",
+            Value::Number(record_every as f64),
+            "at most 1e6 samples in all",
+            format!(
+                "simulate: recording every {record_every} of {ticks:.3e} ticks is {samples:.3e} samples; at most \
              {MAX_RECORDED_SAMPLES:.0e} (raise record_every)"
-        )));
+            ),
+        ));
     }
     let ticks = ticks as u64;
     let mut trajectory = Trajectory::with_capacity(samples as usize, record_every);

@@ -167,9 +167,12 @@ impl TaskConfig {
             return invalid("max_episode_steps", steps as f64, "an integer in [1, 1000000000]");
         }
         let w = self.reward;
-        for (name, value) in
-            [("reward.tracking", w.tracking), ("reward.effort", w.effort), ("reward.seating", w.seating), ("reward.failure", w.failure)]
-        {
+        for (name, value) in [
+            ("reward.tracking", w.tracking),
+            ("reward.effort", w.effort),
+            ("reward.seating", w.seating),
+            ("reward.failure", w.failure),
+        ] {
             if !(0.0..=1e6).contains(&value) {
                 return invalid(name, value, "in [0, 1e6]");
             }
@@ -201,12 +204,7 @@ impl TaskConfig {
         let nominal = self.nominal_params()?;
         for (name, &[low, high]) in &self.randomize {
             if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high) {
-                return Err(Error::InvalidRange {
-                    field: name.clone(),
-                    low,
-                    high,
-                    allowed: "factors 0 < low <= high",
-                });
+                return Err(Error::InvalidRange { field: name.clone(), low, high, allowed: "factors 0 < low <= high" });
             }
             for factor in [low, high] {
                 randomized(&nominal, [(name.as_str(), factor)])?;

@@ -30,9 +30,10 @@ pub(super) fn check_corners(nominal: &Params, ranges: &BTreeMap<String, [f64; 2]
     let coupled: Vec<(&str, [f64; 2])> =
         ranges.iter().filter(|(name, _)| constrained(name)).map(|(name, &range)| (name.as_str(), range)).collect();
     for corner in 0..1usize << coupled.len() {
-        let factors = coupled.iter().enumerate().map(|(i, &(name, [low, high]))| {
-            (name, if corner >> i & 1 == 1 { high } else { low })
-        });
+        let factors = coupled
+            .iter()
+            .enumerate()
+            .map(|(i, &(name, [low, high]))| (name, if corner >> i & 1 == 1 { high } else { low }));
         let Err(error) = randomized(nominal, factors.clone()) else { continue };
         let Error::InconsistentParameters { fields, reason } = error else { return Err(error) };
         let named: Vec<String> = fields.split(", ").filter(|f| ranges.contains_key(*f)).map(String::from).collect();
@@ -55,5 +56,8 @@ pub(super) fn draw_truth(nominal: &Params, config: &TaskConfig, rng: &mut Rng) -
     if nominal_episode {
         return Ok(*nominal);
     }
-    randomized(nominal, config.randomize.iter().map(|(name, &[lo, hi])| (name.as_str(), lo + (hi - lo) * rng.uniform())))
+    randomized(
+        nominal,
+        config.randomize.iter().map(|(name, &[lo, hi])| (name.as_str(), lo + (hi - lo) * rng.uniform())),
+    )
 }

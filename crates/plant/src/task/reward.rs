@@ -49,7 +49,12 @@ pub const TERM_LIMIT: f64 = 1e30;
 /// measured no physical state and become 0, the failure term is minus the
 /// failure weight, and the reward is the sum of the terms. A step whose
 /// terms overflowed returns the message of the failure that ends its episode.
-pub(super) fn settle_failure(outcome: &mut StepOutcome, weights: &RewardWeights, failed: bool, tick: u64) -> Option<String> {
+pub(super) fn settle_failure(
+    outcome: &mut StepOutcome,
+    weights: &RewardWeights,
+    failed: bool,
+    tick: u64,
+) -> Option<String> {
     let physical = |term: f64| term.abs() <= TERM_LIMIT;
     let terms = [outcome.tracking, outcome.effort, outcome.seating];
     let overflow = !terms.iter().all(|&t| physical(t));

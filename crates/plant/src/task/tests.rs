@@ -131,7 +131,9 @@ fn bad_actions_and_configs_are_rejected_by_name() {
     let mut config = TaskConfig::default();
     config.params.insert("m".into(), -1.0);
     assert!(matches!(Task::new(config), Err(Error::InvalidParameter { field: "m", .. })));
-    assert!(matches!(TaskConfig::from_json(r#"{"decimaton": 3}"#), Err(Error::ConfigSyntax { message }) if message.contains("decimaton")));
+    assert!(
+        matches!(TaskConfig::from_json(r#"{"decimaton": 3}"#), Err(Error::ConfigSyntax { message }) if message.contains("decimaton"))
+    );
 }
 
 #[test]

@@ -109,7 +109,10 @@ pub fn linearize_tick_with_step(sim: &ClosedLoop, step_factor: f64) -> Result<Li
         return Err(Error::InvalidInput { name: "step_factor", value: step_factor, allowed: "finite and > 0" });
     }
     if sim.config().sensors != SensorConfig::default() {
-        return Err(Error::Unsupported { operation: "linearization", reason: "linearization needs ideal sensors (no noise, no quantization)".into() });
+        return Err(Error::Unsupported {
+            operation: "linearization",
+            reason: "linearization needs ideal sensors (no noise, no quantization)".into(),
+        });
     }
     let free = without_stops(sim)?;
     let layout = state_layout(&free);

@@ -109,13 +109,18 @@ pub fn with_gains(snapshot: &ClosedLoop, kind: ControllerKind, gains: &Controlle
     let (backstepping_gains, integral_flow) = match kind {
         ControllerKind::Bif => (gains.bif, true),
         ControllerKind::NoBif => (gains.nobif, false),
-        _ => return Err(Error::Unsupported { operation: "with_gains", reason: "gains can be swapped in for BIF and noBIF only".into() }),
+        _ => {
+            return Err(Error::Unsupported {
+                operation: "with_gains",
+                reason: "gains can be swapped in for BIF and noBIF only".into(),
+            })
+        }
     };
     let mut sim = snapshot.clone();
-    let controller = sim
-        .controller_mut()
-        .as_backstepping_mut()
-        .ok_or(Error::Unsupported { operation: "with_gains", reason: "replacing gains needs a backstepping controller".into() })?;
+    let controller = sim.controller_mut().as_backstepping_mut().ok_or(Error::Unsupported {
+        operation: "with_gains",
+        reason: "replacing gains needs a backstepping controller".into(),
+    })?;
     controller.set_gains(backstepping_gains)?;
     controller.set_integral_flow(integral_flow);
     Ok(sim)
