@@ -188,3 +188,14 @@ def test_a_nominal_share_of_randomized_episodes_keeps_the_nominal_plant() -> Non
         gym.make("fvvha_gym/ValveLiftRandomized-v1", nominal_share=1.5)
     with pytest.raises(TypeError, match="nominal_share"):
         gym.make("fvvha_gym/ValveLiftRandomized-v1", nominal_share="half")
+
+
+def test_the_rosenbrock_integrator_tracks_as_rk4_does_at_two_substeps() -> None:
+    # One cycle's largest error moves by several % between integrators (RK4 x8
+    # and x32 differ by 1 % on cycle 3); over cycles 2-5 it settles.
+    fine = fvvha_gym.simulate("bif", cycles=5, substeps=32)
+    ros2 = fvvha_gym.simulate("bif", cycles=5, integrator="ros2", substeps=2)
+    for metric in ("max_abs_error", "rms_error"):
+        worst = [max(c[metric] for c in run.cycles[1:]) for run in (fine, ros2)]
+        assert abs(worst[1] - worst[0]) <= 0.02 * worst[0], (metric, worst)
+    assert ros2.termination is None and np.isfinite(ros2.trajectory["p_c"]).all()

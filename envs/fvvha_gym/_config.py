@@ -38,7 +38,7 @@ SENSOR_SETS = ("ideal", "default")
 ESTIMATORS = ("measured", "lowpass", "model")
 ESTIMATOR_KEYS = ("kind", "cutoff_hz", "pressure_correction")
 SCENARIOS = ("steady", "random", "transient-lift", "transient-speed")
-INTEGRATORS = ("rk4", "etdrk4", "heun", "euler")
+INTEGRATORS = ("rk4", "etdrk4", "ros2", "heun", "euler")
 SENSOR_CHANNELS = ("lift", "p_b", "p_c", "p_d", "spool")
 REWARD_TERMS = ("tracking", "effort", "seating", "failure")
 #: The paper's ranges of the random scenario (section 2).

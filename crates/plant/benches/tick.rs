@@ -2,7 +2,8 @@
 //! iteration, at 1200 r/min and 12 mm: on the default valve with its matched
 //! gains, and (`*_ideal_printed`) on the ideal valve with the paper's gains,
 //! the `-v0` plant, and (`*_v2`) with the `-v2` controller: the realistic
-//! sensors, the model estimator, the seat logic and the noise-matched gains.
+//! sensors, the model estimator, the seat logic and the noise-matched gains;
+//! `*_ros2x*` with the Rosenbrock-W method at 2, 3 and 4 substeps.
 //! Reports ticks per second; the performance table of docs/performance.md
 //! comes from this benchmark.
 
@@ -33,6 +34,7 @@ fn bench_ticks(c: &mut Criterion) {
     let default = SimConfig::default();
     let etd6 = SimConfig { method: Method::EtdRk4, substeps: 6, ..default };
     let rk4x16 = SimConfig { substeps: 16, ..default };
+    let ros2 = |substeps| SimConfig { method: Method::Ros2, substeps, ..default };
     let (real, matched) = (Params::default(), ControllerGains::matched());
     let (ideal, printed) = (Params::preset("ideal-valve").expect("shipped valve"), ControllerGains::printed());
     let noisy = SimConfig { sensors: SensorConfig::realistic(), ..default };
@@ -46,6 +48,9 @@ fn bench_ticks(c: &mut Criterion) {
         ("none_rk4x8", ControllerKind::None, default, real, matched, paper),
         ("bif_etd_rk4x6", ControllerKind::Bif, etd6, real, matched, paper),
         ("bif_rk4x16", ControllerKind::Bif, rk4x16, real, matched, paper),
+        ("bif_ros2x2", ControllerKind::Bif, ros2(2), real, matched, paper),
+        ("bif_ros2x3", ControllerKind::Bif, ros2(3), real, matched, paper),
+        ("bif_ros2x4", ControllerKind::Bif, ros2(4), real, matched, paper),
         ("bif_rk4x8_ideal_printed", ControllerKind::Bif, default, ideal, printed, paper),
         ("bif_rk4x8_v2", ControllerKind::Bif, noisy, real, noise_matched, v2),
         ("bif_ilc_rk4x8_v2", ControllerKind::BifIlc, noisy, real, noise_matched, v2),

@@ -85,6 +85,9 @@ fn default_integrator_meets_the_replay_target_converges_in_closed_loop_and_is_th
         (Method::EtdRk4, 4, true),
         (Method::EtdRk4, 5, true),
         (Method::EtdRk4, 6, true),
+        (Method::Ros2, 2, true),
+        (Method::Ros2, 3, true),
+        (Method::Ros2, 4, true),
     ] {
         let run = bif_cycle(integrator);
         let closed = (rms(&run.lift, &reference.lift), rms(&run.p_c, &reference.p_c));
@@ -153,4 +156,84 @@ fn held_valve_substeps_match_the_full_plant_on_the_seat() {
     // pressure that matters, is as accurate as with the full plant.
     assert!(with[0] < 5.0 && with[2] < 5.0, "shortcut B, D errors {with:?} Pa");
     assert!(with[1] < without[1] + 5.0, "shortcut P_C error {} Pa against {} Pa", with[1], without[1]);
+}
+
+/// Paper case 1 (1200 r/min) at 12, 10, 8 and 5 mm and case 2 (120 r/min, 12
+/// mm) under BIF: the largest |lift error| of each cycle after the first, over
+/// `cycles` cycles, for one integrator.
+fn paper_case_errors(integrator: Integrator, cycles: u64) -> Vec<f64> {
+    let (method, substeps, held_shortcut) = integrator;
+    let p = Params::default();
+    let cases = [(1200.0, 0.012), (1200.0, 0.010), (1200.0, 0.008), (1200.0, 0.005), (120.0, 0.012)];
+    cases
+        .iter()
+        .map(|&(rpm, lift)| {
+            let schedule = LiftSchedule::steady(CycleSpec::paper(rpm, lift)).unwrap();
+            let controller = AnyController::new(ControllerKind::Bif, p, &ControllerGains::matched()).unwrap();
+            let config = SimConfig { method, substeps, held_shortcut, ..SimConfig::default() };
+            let mut sim = ClosedLoop::new(p, controller, schedule, config).unwrap();
+            let metrics = sim.run_cycles(cycles, None).unwrap();
+            metrics[1..].iter().map(|m| m.max_abs_error).fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+#[test]
+fn the_rosenbrock_method_meets_the_replay_and_paper_case_targets_against_rk4_x256() {
+    let reference = bif_cycle((Method::Rk4, 256, false));
+    let exact = paper_case_errors((Method::Rk4, 256, false), 5);
+    println!(
+        "| method | substeps | replay lift RMS um | replay P_C RMS kPa | paper-case max errors against RK4 x256 [%] |"
+    );
+    println!("|---|---|---|---|---|");
+    for integrator in
+        [(Method::Rk4, 8, true), (Method::Ros2, 2, true), (Method::Ros2, 3, true), (Method::Ros2, 4, true)]
+    {
+        let (lift, p_c) = replay_error(&reference, integrator);
+        let errors = paper_case_errors(integrator, 5);
+        let relative: Vec<f64> = errors.iter().zip(&exact).map(|(e, x)| 100.0 * (e - x) / x).collect();
+        let (method, substeps, _) = integrator;
+        let shown: Vec<String> = relative.iter().map(|r| format!("{r:+.2}")).collect();
+        println!("| {method:?} | {substeps} | {:.3} | {:.3} | {} |", lift * 1e6, p_c * 1e-3, shown.join(" "));
+        if integrator == ROS2_X2 {
+            assert!(lift <= 0.5e-6 && p_c <= 0.5e3, "ROS2 x2 replay: {lift} m, {p_c} Pa");
+            assert!(relative.iter().all(|r| r.abs() <= 2.0), "ROS2 x2 paper-case max errors: {shown:?} %");
+        }
+    }
+}
+
+/// The Rosenbrock-W method at 2 substeps, with the seat contact located.
+const ROS2_X2: Integrator = (Method::Ros2, 2, true);
+
+#[test]
+fn the_rosenbrock_method_stays_stable_where_rk4_x8_rings_on_the_stiffest_randomized_plant() {
+    // The corner of the default randomization that stiffens the ports most:
+    // the stiffest oil (beta_e x 1.3) in the smallest chamber C (v_c x 0.8).
+    let mut p = Params::default();
+    p.beta_e *= 1.3;
+    p.v_c *= 0.8;
+    let run = |(method, substeps, held_shortcut): Integrator| {
+        let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
+        let controller = AnyController::new(ControllerKind::Bif, p, &ControllerGains::matched()).unwrap();
+        let config = SimConfig { method, substeps, held_shortcut, ..SimConfig::default() };
+        let mut sim = ClosedLoop::new(p, controller, schedule, config).unwrap();
+        let mut t = Trajectory::with_capacity(CYCLE_TICKS as usize, 1);
+        sim.run(CYCLE_TICKS, Some(&mut t)).map(|_| t)
+    };
+    let reference = run((Method::Rk4, 256, false)).unwrap();
+    let ros2 = run(ROS2_X2).expect("ROS2 x2 stays finite");
+    let largest = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let lift = rms(&ros2.lift, &reference.lift);
+    let p_b = largest(&ros2.p_b, &reference.p_b);
+    let rk4_p_b = run((Method::Rk4, 8, true)).map_or(f64::INFINITY, |t| largest(&t.p_b, &reference.p_b));
+    println!(
+        "stiffest corner against RK4 x256: ROS2 x2 lift RMS {:.3} um, largest P_B difference {:.1} kPa; RK4 x8 {:.1} kPa",
+        lift * 1e6,
+        p_b * 1e-3,
+        rk4_p_b * 1e-3
+    );
+    assert!(lift < 5e-6, "ROS2 x2 lift RMS {lift} m");
+    assert!(p_b < rk4_p_b / 10.0, "ROS2 x2 P_B {p_b} Pa against RK4 x8's {rk4_p_b} Pa");
+    // RK4 x8 is past its stability limit on this plant's ports.
+    assert!(8.0 * rk4_stable_step(&p) < p.control_period(), "the corner is beyond RK4 x8");
 }

@@ -9,9 +9,11 @@ use serde::{Deserialize, Serialize};
 use crate::closed_loop::metrics::{CycleAccumulator, CycleMetrics};
 use crate::control::{AnyController, Controller};
 use crate::error::{require_finite, Error, Result};
-use crate::physics::ode::Method;
+use crate::physics::ode::{Method, OdeSystem};
 use crate::physics::params::Params;
-use crate::physics::plant::{project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS};
+use crate::physics::plant::{
+    project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS, STATE_DIM,
+};
 use crate::physics::sensors::{Readings, SensorConfig, Sensors};
 use crate::physics::valve::ProportionalValve;
 use crate::reference::LiftSchedule;
@@ -195,7 +197,15 @@ impl<C: Controller> ClosedLoop<C> {
             let mut after = held.unwrap_or_else(|| {
                 let mut x = before.to_array();
                 for w in bounds[..pieces].windows(2) {
-                    x = method.step(&ode, w[0] * h, &x, (w[1] - w[0]) * h);
+                    let (t0, dt) = (w[0] * h, (w[1] - w[0]) * h);
+                    let next = method.step(&ode, t0, &x, dt);
+                    x = if method == Method::Ros2 && x[0] > 0.0 && next[0] < 0.0 {
+                        let (x_end, v) = step_through_seat(&ode, method, t0, &x, dt, &next);
+                        landing = Some(landing.map_or(v, |w: f64| w.max(v)));
+                        x_end
+                    } else {
+                        next
+                    };
                 }
                 PlantState::from_array(&x)
             });
@@ -323,3 +333,48 @@ impl Trajectory {
         self.baseline_command.push(r.baseline_command);
     }
 }
+
+/// A step of `method` from lift `x[0] > 0` that ended below the seat
+/// (`through`): the step is cut at the contact, found by the secant method
+/// on the lift, the valve lands there (the seat is inelastic: its velocity
+/// becomes 0, eq. 1's seat reaction then holds it), and the rest of the step
+/// is integrated from the seated state. Projecting the step's end back onto
+/// the seat instead is first order in h, which the second-order Rosenbrock
+/// method cannot afford on P_C at 2-3 substeps. Returns the state at the
+/// step's end and the landing speed \[m/s, positive\].
+fn step_through_seat<S: OdeSystem<STATE_DIM>>(
+    ode: &S,
+    method: Method,
+    t0: f64,
+    x: &[f64; STATE_DIM],
+    h: f64,
+    through: &[f64; STATE_DIM],
+) -> ([f64; STATE_DIM], f64) {
+    let (mut low, mut high) = (0.0, 1.0);
+    let (mut lift_low, mut lift_high) = (x[0], through[0]);
+    let mut contact = *through;
+    let mut fraction = 1.0;
+    for _ in 0..CONTACT_ITERATIONS {
+        fraction = (low + (high - low) * lift_low / (lift_low - lift_high)).clamp(low, high);
+        contact = method.step(ode, t0, x, fraction * h);
+        if contact[0].abs() <= CONTACT_TOLERANCE {
+            break;
+        }
+        if contact[0] > 0.0 {
+            (low, lift_low) = (fraction, contact[0]);
+        } else {
+            (high, lift_high) = (fraction, contact[0]);
+        }
+    }
+    let landing = (-contact[1]).max(0.0);
+    contact[0] = 0.0;
+    contact[1] = contact[1].max(0.0);
+    let rest = (1.0 - fraction) * h;
+    let end = if rest > 0.0 { method.step(ode, t0 + fraction * h, &contact, rest) } else { contact };
+    (end, landing)
+}
+
+/// The secant iterations of [`step_through_seat`], and the lift it accepts as
+/// the contact \[m\] (a nanometre: far below the 20 um seated threshold).
+const CONTACT_ITERATIONS: usize = 6;
+const CONTACT_TOLERANCE: f64 = 1e-9;

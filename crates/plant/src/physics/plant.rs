@@ -6,7 +6,7 @@
 //! parameters. Where the printed equations cannot be used literally the
 //! choice taken is named next to the code and explained in docs/physics.md.
 
-use crate::physics::ode::{Method, OdeSystem};
+use crate::physics::ode::{Arrow, Method, OdeSystem};
 use crate::physics::params::Params;
 use crate::physics::valve::dead_band;
 
@@ -283,6 +283,64 @@ impl Model {
         }
     }
 
+    /// d(dP_C/dt)/dP_C through the valve and the leakages to B and D, eqs.
+    /// (3), (6), (8)-(9), at the real opening `x_v` \[1/s\].
+    #[inline]
+    fn chamber_c_slope(&self, p_c: f64, x_v: f64) -> f64 {
+        let p = &self.params;
+        let valve =
+            if x_v >= 0.0 { -x_v * self.orifice_slope(p.p_h - p_c) } else { x_v * self.orifice_slope(p_c - p.p_l) };
+        self.beta_over_v_c * (self.valve_gain * valve - p.c_lb - p.c_ld)
+    }
+
+    /// The plant's Jacobian d rhs / d state at `s`, as an [`Arrow`] around
+    /// the velocity for the Rosenbrock-W method: the self-rates of the lift
+    /// (none), P_B, P_C, P_D and the bristle, their dependence on the
+    /// velocity (y' = v, the chambers' displacement flows, dz/dt), and the
+    /// acceleration's dependence on each (pressure areas, spring stiffness,
+    /// bristle stiffness). Left out: the leakage couplings between the
+    /// chambers (C_lB, C_lD, far slower than the ports), the Stribeck slope of
+    /// g(v) and the cavitation floor. While a stop holds the valve, only the
+    /// pressures move. `opening_rate` is dx_v/dt, for the time column.
+    pub fn arrow_jacobian(&self, s: &PlantState, x_v: f64, opening_rate: f64) -> Arrow<STATE_DIM> {
+        let p = &self.params;
+        let (b_slope, d_slope) = self.port_rates(s);
+        let c_slope = self.chamber_c_slope(s.p_c, x_v);
+        let drop = if x_v >= 0.0 { p.p_h - s.p_c } else { s.p_c - p.p_l };
+        let mut time_rate = [0.0; STATE_DIM];
+        time_rate[3] = self.beta_over_v_c * self.valve_gain * self.orifice(drop) * opening_rate;
+        let v = s.velocity;
+        let z_rate = self.bristle_rate(v, s.bristle);
+        let friction = self.friction_force(s.lift, v, s.bristle, z_rate);
+        let mut arrow = Arrow {
+            hub: 1,
+            diagonal: [0.0, 0.0, b_slope, c_slope, d_slope, 0.0],
+            column: [0.0; STATE_DIM],
+            row: [0.0; STATE_DIM],
+            time_rate,
+        };
+        if self.held_by_stop(s, self.net_force(s, friction)) {
+            return arrow;
+        }
+        let coefficient = self.friction_coefficient(s.lift, v);
+        let z_self = if v == 0.0 { 0.0 } else { -v.abs() / self.bristle_limit(v) };
+        let z_of_v = if v == 0.0 { 1.0 } else { 1.0 - v.signum() * s.bristle / self.bristle_limit(v) };
+        arrow.diagonal[5] = z_self;
+        arrow.diagonal[1] = -coefficient * (p.sigma1 * z_of_v + p.sigma2) * self.inv_m;
+        arrow.column =
+            [1.0, 0.0, -self.beta_over_v_b * p.a_b, -self.beta_over_v_c * p.a_c, self.beta_over_v_d * p.a_d, z_of_v];
+        let friction_of_lift = if s.lift == 0.0 { 0.0 } else { friction * self.inv_four_x_max };
+        arrow.row = [
+            -(self.spring_stiffness(s.lift) + friction_of_lift) * self.inv_m,
+            0.0,
+            p.a_b * self.inv_m,
+            p.a_c * self.inv_m,
+            -p.a_d * self.inv_m,
+            -coefficient * (p.sigma0 + p.sigma1 * z_self) * self.inv_m,
+        ];
+        arrow
+    }
+
     /// Right-hand side of the plant, eqs. (1)-(11), (14)-(17), (22): d/dt of
     /// every state variable for the real valve opening `x_v` (normalized,
     /// after the dead band of eq. 13).
@@ -343,10 +401,20 @@ impl<'a> PlantOverSubstep<'a> {
 
     #[inline]
     fn opening_at(&self, t: f64) -> f64 {
+        self.opening_and_rate_at(t).0
+    }
+
+    /// The real opening and its rate dx_v/dt at `t` (0 at a stop or inside
+    /// the dead band, where the opening does not follow the spool).
+    #[inline]
+    fn opening_and_rate_at(&self, t: f64) -> (f64, f64) {
         let (qa, qb, qc) = self.spool;
         let s = (t - self.t0) * self.inv_h;
         let p = self.model.params();
-        dead_band(((qa * s + qb) * s + qc).clamp(-p.spool_limit, p.spool_limit), p)
+        let spool = (qa * s + qb) * s + qc;
+        let opening = dead_band(spool.clamp(-p.spool_limit, p.spool_limit), p);
+        let moving = spool.abs() < p.spool_limit && opening != 0.0;
+        (opening, if moving { (2.0 * qa * s + qb) * self.inv_h } else { 0.0 })
     }
 
     /// Fractions of the substep, in increasing order, where the spool reaches
@@ -466,6 +534,16 @@ struct ChamberC<'a, 'b> {
 
 impl OdeSystem<1> for ChamberC<'_, '_> {
     #[inline]
+    fn arrow_jacobian(&self, t: f64, x: &[f64; 1]) -> Arrow<1> {
+        let model = self.substep.model;
+        let (opening, opening_rate) = self.substep.opening_and_rate_at(t);
+        let p = model.params();
+        let drop = if opening >= 0.0 { p.p_h - x[0] } else { x[0] - p.p_l };
+        let time_rate = [model.beta_over_v_c * model.valve_gain * model.orifice(drop) * opening_rate];
+        Arrow { hub: 0, diagonal: [model.chamber_c_slope(x[0], opening)], column: [0.0], row: [0.0], time_rate }
+    }
+
+    #[inline]
     fn derivative(&self, t: f64, x: &[f64; 1]) -> [f64; 1] {
         let model = self.substep.model;
         let p = model.params();
@@ -487,6 +565,12 @@ impl OdeSystem<STATE_DIM> for PlantOverSubstep<'_> {
     fn stiff_diagonal(&self, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
         let (b, d) = self.model.port_rates(&PlantState::from_array(x));
         [0.0, 0.0, b, 0.0, d, 0.0]
+    }
+
+    #[inline]
+    fn arrow_jacobian(&self, t: f64, x: &[f64; STATE_DIM]) -> Arrow<STATE_DIM> {
+        let (opening, opening_rate) = self.opening_and_rate_at(t);
+        self.model.arrow_jacobian(&PlantState::from_array(x), opening, opening_rate)
     }
 }
 

@@ -8,6 +8,7 @@ pub mod etd_rk4;
 pub mod euler;
 pub mod heun;
 pub mod rk4;
+pub mod ros2;
 
 /// The right-hand side of an ODE with an `N`-dimensional state.
 pub trait OdeSystem<const N: usize> {
@@ -18,6 +19,29 @@ pub trait OdeSystem<const N: usize> {
     fn stiff_diagonal(&self, _x: &[f64; N]) -> [f64; N] {
         [0.0; N]
     }
+
+    /// An arrow-shaped approximation of the Jacobian df/dx at `(t, x)`, for
+    /// the Rosenbrock-W method [`ros2`] (default: the stiff diagonal alone).
+    fn arrow_jacobian(&self, _t: f64, x: &[f64; N]) -> Arrow<N> {
+        Arrow { hub: 0, diagonal: self.stiff_diagonal(x), column: [0.0; N], row: [0.0; N], time_rate: [0.0; N] }
+    }
+}
+
+/// A matrix that is zero but for its diagonal, the row and the column of one
+/// state variable (the hub): a Jacobian whose variables all couple to one
+/// (the plant's velocity) but hardly to each other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arrow<const N: usize> {
+    /// The index of the hub.
+    pub hub: usize,
+    /// A_ii, the hub's own included.
+    pub diagonal: [f64; N],
+    /// A_i,hub: how each variable's rate depends on the hub (the hub's entry unused).
+    pub column: [f64; N],
+    /// A_hub,i: how the hub's rate depends on each variable (the hub's entry unused).
+    pub row: [f64; N],
+    /// df/dt at fixed x, for a time-dependent right-hand side (0 if none).
+    pub time_rate: [f64; N],
 }
 
 /// `x + h * k`, element-wise.
@@ -34,6 +58,8 @@ pub enum Method {
     Heun,
     Rk4,
     EtdRk4,
+    /// The Rosenbrock-W method [`ros2`] with the system's arrow Jacobian.
+    Ros2,
 }
 
 impl Method {
@@ -44,6 +70,7 @@ impl Method {
             Method::Heun => heun::step(sys, t, x, h),
             Method::Rk4 => rk4::step(sys, t, x, h),
             Method::EtdRk4 => etd_rk4::step(sys, t, x, h),
+            Method::Ros2 => ros2::step(sys, t, x, h),
         }
     }
 }
@@ -110,6 +137,10 @@ mod tests {
         fn stiff_diagonal(&self, _x: &[f64; 1]) -> [f64; 1] {
             [-self.0]
         }
+        fn arrow_jacobian(&self, t: f64, x: &[f64; 1]) -> Arrow<1> {
+            let time_rate = [-self.0 * t.sin() - t.cos()];
+            Arrow { hub: 0, diagonal: self.stiff_diagonal(x), column: [0.0], row: [0.0], time_rate }
+        }
     }
 
     #[test]
@@ -134,12 +165,69 @@ mod tests {
         let forced_exact = |t: f64| [0.5 * (t.cos() + t.sin()) + (2.0 - 0.5) * (-t).exp()];
         let w = 3.0;
         let osc_exact = move |t: f64| [(w * t).cos(), -w * (w * t).sin()];
-        for (method, order) in [(Method::Euler, 1.0), (Method::Heun, 2.0), (Method::Rk4, 4.0), (Method::EtdRk4, 4.0)] {
+        for (method, order) in
+            [(Method::Euler, 1.0), (Method::Heun, 2.0), (Method::Rk4, 4.0), (Method::EtdRk4, 4.0), (Method::Ros2, 2.0)]
+        {
             let p1 = observed_order(method, &Forced, [2.0], forced_exact);
             let p2 = observed_order(method, &Oscillator(w), [1.0, 0.0], osc_exact);
             for p in [p1, p2] {
                 assert!((p - order).abs() < 0.15, "{method:?}: observed order {p}, expected {order}");
             }
+        }
+    }
+
+    #[test]
+    fn ros2_is_stable_on_a_stiff_diagonal_and_second_order_with_its_jacobian() {
+        let sys = StiffForced(1e6);
+        let exact = |t: f64| [t.cos()];
+        // h k = 1000: L-stable, so the stiff mode is damped and the slow
+        // solution y = cos t followed.
+        let error = global_error(Method::Ros2, &sys, [1.0], 1.0, 1000, exact);
+        assert!(error < 1e-5, "ROS2 error {error}");
+        // Second order also off the slow manifold, with the Jacobian in W:
+        // y(0) = 2 starts a transient e^(-k t) that the steps resolve.
+        let mild = StiffForced(5.0);
+        let transient = |t: f64| [t.cos() + (-5.0 * t).exp()];
+        let p = observed_order(Method::Ros2, &mild, [2.0], transient);
+        assert!((p - 2.0).abs() < 0.2, "observed order {p}");
+    }
+
+    /// A linear system with an arrow-shaped matrix: x' = A x.
+    struct Linear(Arrow<4>);
+    impl OdeSystem<4> for Linear {
+        fn derivative(&self, _t: f64, x: &[f64; 4]) -> [f64; 4] {
+            let a = &self.0;
+            std::array::from_fn(|i| {
+                if i == a.hub {
+                    a.diagonal[i] * x[i] + (0..4).filter(|&j| j != a.hub).map(|j| a.row[j] * x[j]).sum::<f64>()
+                } else {
+                    a.diagonal[i] * x[i] + a.column[i] * x[a.hub]
+                }
+            })
+        }
+        fn arrow_jacobian(&self, _t: f64, _x: &[f64; 4]) -> Arrow<4> {
+            self.0
+        }
+    }
+
+    #[test]
+    fn the_arrow_solve_inverts_w() {
+        let a = Arrow {
+            hub: 1,
+            diagonal: [-3e5, -2.0, -7e5, 0.0],
+            column: [1.0, 9.0, -4e9, 2.5],
+            row: [-3e3, 0.0, 1e-4, -5.0],
+            time_rate: [0.0; 4],
+        };
+        let c = 1.7e-6;
+        let w = a.w_matrix(c);
+        let r = [0.3, -1.2, 4.0e6, 7.0];
+        let k = w.solve(&r);
+        // W k = k - c A k must give r back.
+        let ak = Linear(a).derivative(0.0, &k);
+        for i in 0..4 {
+            let back = k[i] - c * ak[i];
+            assert!((back - r[i]).abs() <= 1e-9 * r[i].abs().max(1.0), "row {i}: {back} against {}", r[i]);
         }
     }
 }
