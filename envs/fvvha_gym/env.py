@@ -144,7 +144,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Info
 
-    Every step: ``tracking``, ``effort``, ``seating`` (reward terms),
+    Every step: ``tracking``, ``effort``, ``seating``, ``failure_penalty`` (reward terms),
     ``lift`` and ``reference`` [m], ``command`` [valve units]. When an engine
     cycle completes: ``info["cycle"]`` with the plant crate's per-cycle
     metrics (``max_abs_error``, ``rms_error`` [m], ``seating_velocity``

@@ -54,7 +54,8 @@ fn main() -> fvvha_plant::Result<()> {
     };
     let controller = AnyController::with_options(kind, params, &gains, options)?;
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012))?;
-    let mut sim = ClosedLoop::new(params, controller, schedule, SimConfig { sensors, method, substeps, ..SimConfig::default() })?;
+    let mut sim =
+        ClosedLoop::new(params, controller, schedule, SimConfig { sensors, method, substeps, ..SimConfig::default() })?;
     let mut lift = 0.0;
     for _ in 0..ticks {
         lift += sim.tick(0.0)?.state.lift;

@@ -52,6 +52,7 @@ use crate::control::ilc::IlcSettings;
 use crate::control::pid::PidGains;
 use crate::control::{AnyController, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
+use crate::physics::ode::Method;
 use crate::physics::params::Params;
 use crate::physics::plant::Model;
 use crate::physics::sensors::SensorConfig;
@@ -105,6 +106,10 @@ pub struct TuningSetup {
     /// BIF+ILC: the start of a search of its landing share
     /// ([`IlcSettings::landing_share`]), or None to keep it at 0.
     pub ilc_landing_share: Option<f64>,
+    /// The plant's integrator and its substeps per tick (default RK4 x8, with
+    /// which the shipped gain files were tuned).
+    pub method: Method,
+    pub substeps: usize,
 }
 
 impl TuningSetup {
@@ -117,6 +122,8 @@ impl TuningSetup {
             scored_cycles: 1,
             late_closing_penalty: 0.0,
             ilc_landing_share: None,
+            method: SimConfig::default().method,
+            substeps: SimConfig::default().substeps,
         }
     }
 
@@ -129,6 +136,8 @@ impl TuningSetup {
             scored_cycles: NOISY_SCORED_CYCLES,
             late_closing_penalty: LATE_CLOSING_PENALTY_MM_PER_MS,
             ilc_landing_share: Some(NOISY_ILC_LANDING_SHARE),
+            method: SimConfig::default().method,
+            substeps: SimConfig::default().substeps,
         }
     }
 
@@ -266,7 +275,13 @@ impl TuningObjective {
         let run = || -> Result<f64> {
             let controller = AnyController::with_options(self.kind, self.params, gains, self.setup.options)?;
             let schedule = LiftSchedule::steady(spec)?;
-            let config = SimConfig { sensors: self.setup.sensors, seed, ..SimConfig::default() };
+            let config = SimConfig {
+                sensors: self.setup.sensors,
+                seed,
+                method: self.setup.method,
+                substeps: self.setup.substeps,
+                ..SimConfig::default()
+            };
             let mut sim = ClosedLoop::new(self.params, controller, schedule, config)?;
             let cycles = sim.run_cycles(self.cycles(), None)?;
             let scored = cycles.len().saturating_sub(self.setup.scored_cycles as usize);
