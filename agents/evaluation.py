@@ -42,12 +42,12 @@ ANALYTIC = ("bif", "nobif", "pid", "bif+ilc")
 #: 5 um, pressures 5 kPa, spool 0.01 units (standard deviations).
 SENSOR_NOISE = {"lift": 5e-6, "p_b": 5e3, "p_c": 5e3, "p_d": 5e3, "spool": 0.01}
 #: Environment arguments that choose the plant and the gains of an id.
-PLANT_KEYS = ("valve", "gains", "estimator", "seat_logic")
+PLANT_KEYS = ("valve", "gains", "estimator", "seat_logic", "integrator", "substeps")
 
 
 def plant_kwargs(env_id: str) -> dict[str, Any]:
-    """The valve file, the gain set and what the analytic controllers read
-    through (estimator, seat logic) of a registered id."""
+    """The valve file, the gain set, what the analytic controllers read
+    through (estimator, seat logic) and the plant's integrator of a registered id."""
     registered = gym.spec(env_id).kwargs
     return {key: registered[key] for key in PLANT_KEYS if key in registered}
 

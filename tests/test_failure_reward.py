@@ -8,9 +8,17 @@ import pytest
 
 import fvvha_gym
 
-#: A chamber C of 1e-9 m^3 fed through the open valve: RK4 diverges within a
-#: few steps (a pressure mode of 1e7 1/s and more).
-FAILING = {"params": {"v_c": 1e-9}, "baseline": "none", "max_lift_error_mm": 1e6, "residual_scale": 10.0, "decimation": 10}
+#: A chamber C of 1e-9 m^3 fed through the open valve: RK4 x8 diverges within
+#: a few steps (a pressure mode of 1e7 1/s and more; ROS2 would not).
+FAILING = {
+    "params": {"v_c": 1e-9},
+    "baseline": "none",
+    "max_lift_error_mm": 1e6,
+    "residual_scale": 10.0,
+    "decimation": 10,
+    "integrator": "rk4",
+    "substeps": 8,
+}
 
 
 def failing_step(env: fvvha_gym.ValveLiftEnv) -> tuple[float, dict]:

@@ -55,8 +55,8 @@ def test_bif_opens_the_valve_on_v2_and_not_on_the_raw_readings() -> None:
 
 
 #: BIF's max error [mm] in the settled cycle of a -v2 episode (seed 0) with each valve's
-#: noise-matched gains, measured: default 1.59, ideal 0.008, slow 1.88, fast 0.88.
-V2_VALVE_ERROR_MM = {"default": 1.59, "ideal": 0.008, "slow": 1.88, "fast": 0.88}
+#: noise-matched gains, measured (ROS2 x2): default 1.587, ideal 0.008, slow 1.874, fast 0.908.
+V2_VALVE_ERROR_MM = {"default": 1.587, "ideal": 0.008, "slow": 1.874, "fast": 0.908}
 
 
 @pytest.mark.parametrize("valve", list(V2_VALVE_ERROR_MM))
@@ -155,3 +155,12 @@ def test_a_metric_a_cycle_cannot_measure_is_none_single_and_masked_in_the_vector
     assert info["_cycle"].all() and not info["cycle"]["_delay_deg"].any(), info["cycle"]
     assert (info["cycle"]["delay_deg"] == 0.0).all() and info["cycle"]["_max_abs_error"].all()
     vec.close()
+
+
+def test_v2_integrates_with_ros2_at_two_substeps_and_rk4_x8_gives_its_first_release() -> None:
+    assert {k: fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v2"][k] for k in ("integrator", "substeps")} == {"integrator": "ros2", "substeps": 2}
+    ros2 = _zero_residual_cycle(gym.make("fvvha_gym/ValveLift-v2"), seed=0)
+    rk4 = _zero_residual_cycle(gym.make("fvvha_gym/ValveLift-v2", integrator="rk4", substeps=8), seed=0)
+    # Measured: 1.587 and 1.588 mm; the two integrators agree to 2 %.
+    assert abs(ros2["max_abs_error"] - rk4["max_abs_error"]) < 0.02 * rk4["max_abs_error"]
+    assert ros2["max_abs_error"] != rk4["max_abs_error"], "the integrator is not the same"

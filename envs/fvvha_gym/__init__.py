@@ -66,6 +66,8 @@ _V2 = {
     "sensor_noise": "default",
     "estimator": "model",
     "seat_logic": True,
+    "integrator": "ros2",
+    "substeps": 2,
 }
 
 

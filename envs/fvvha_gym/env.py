@@ -192,7 +192,11 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
       ``failure_penalty`` term. Randomization ranges are checked at their
       corners when the environment is made. Pickling and deepcopy take a
       snapshot of the state instead of replaying the episode.
-    * v2: the realistic sensors (``sensor_noise="default"``), the ``"model"``
+    * v2: the Rosenbrock-W integrator at 2 substeps (``integrator="ros2"``,
+      ``substeps=2``; set in fvvha-gym 0.2, before any ``-v2`` agent was
+      trained: as accurate as RK4 x8, stable on the randomized plants' stiffest
+      corners, 2.7x the vector env's steps/s; ``integrator="rk4",
+      substeps=8`` gives the ``-v2`` of fvvha-gym 0.1); the realistic sensors (``sensor_noise="default"``), the ``"model"``
       estimator and the seat logic (``estimator="model"``,
       ``seat_logic=True``), gains matched under that noise
       (``gains="noise-matched"``); the residual ids use ``residual_scale`` =
