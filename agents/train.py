@@ -316,16 +316,18 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
     # Only the main thread may install handlers; elsewhere (a sweep's trial thread)
     # the periodic checkpoints are what an interruption resumes from.
     in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
+    stopper = StopOnSignal()
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, stopper.handle) for sig in signals} if in_main_thread else {}
     try:
         model.learn(
             record.timesteps - model.num_timesteps,
-            callback=CallbackList(callbacks),
+            callback=CallbackList([stopper, *callbacks]),
             tb_log_name=record.algo,
             reset_num_timesteps=False,
             progress_bar=not args.no_progress,
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # a second signal, or one before the first step
         save_run(model, output, record, "interrupted", started)
         return Outcome(model, output, record)
     except Exception as error:
@@ -334,12 +336,27 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    save_run(model, output, record, "finished", started)
+    save_run(model, output, record, "interrupted" if stopper.received else "finished", started)
     return Outcome(model, output, record)
 
 
-def _interrupt(signum: int, frame: FrameType | None) -> Any:
-    raise KeyboardInterrupt
+class StopOnSignal(BaseCallback):
+    """Ends training after the step in which SIGINT or SIGTERM arrived,
+    instead of raising wherever the signal lands: raised in the middle of a
+    checkpoint's write, it truncated the file and ended the run as failed.
+    A second signal raises at once."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.received = False
+
+    def handle(self, signum: int, frame: FrameType | None) -> Any:
+        if self.received:
+            raise KeyboardInterrupt
+        self.received = True
+
+    def _on_step(self) -> bool:
+        return not self.received
 
 
 if __name__ == "__main__":
