@@ -1,0 +1,228 @@
+//! The plant over one integration substep: the spool's opening in time,
+//! the smooth pieces between its kinks, the held-valve shortcut on the seat,
+//! the right-hand side and Jacobian the integrators see, and the stops.
+
+use super::{Model, PlantState, STATE_DIM};
+use crate::physics::ode::{Arrow, Method, OdeSystem};
+use crate::physics::params::Params;
+use crate::physics::valve::dead_band;
+
+/// The plant over one integration substep, with the free spool motion given
+/// at the substep's start, middle and end (exact samples of the linear spool
+/// dynamics), interpolated quadratically in between, held at the spool stops
+/// and passed through the dead band (eq. 13) to give the real opening.
+pub(crate) struct PlantOverSubstep<'a> {
+    model: &'a Model,
+    t0: f64,
+    inv_h: f64,
+    /// Coefficients (A, B, C) of the spool interpolant A s^2 + B s + C, s = (t - t0)/h.
+    spool: (f64, f64, f64),
+}
+
+/// Most split points a substep can have: two roots at each of four levels.
+pub(crate) const MAX_PIECE_BOUNDS: usize = 10;
+
+impl<'a> PlantOverSubstep<'a> {
+    /// The substep \[t0, t0 + h\] with the free spool position at its start,
+    /// middle and end.
+    pub(crate) fn new(model: &'a Model, t0: f64, h: f64, spool: [f64; 3]) -> Self {
+        let [a, m, b] = spool;
+        Self { model, t0, inv_h: 1.0 / h, spool: (2.0 * a - 4.0 * m + 2.0 * b, -3.0 * a + 4.0 * m - b, a) }
+    }
+
+    #[inline]
+    fn opening_at(&self, t: f64) -> f64 {
+        self.opening_and_rate_at(t).0
+    }
+
+    /// The real opening and its rate dx_v/dt at `t` (0 at a stop or inside
+    /// the dead band, where the opening does not follow the spool).
+    #[inline]
+    fn opening_and_rate_at(&self, t: f64) -> (f64, f64) {
+        let (qa, qb, qc) = self.spool;
+        let s = (t - self.t0) * self.inv_h;
+        let p = self.model.params();
+        let spool = (qa * s + qb) * s + qc;
+        let opening = dead_band(spool.clamp(-p.spool_limit, p.spool_limit), p);
+        let moving = spool.abs() < p.spool_limit && opening != 0.0;
+        (opening, if moving { (2.0 * qa * s + qb) * self.inv_h } else { 0.0 })
+    }
+
+    /// Fractions of the substep, in increasing order, where the spool reaches
+    /// a stop or an edge of the dead band, plus 0 and 1. The opening has a
+    /// kink there that would cost the integrator its order, so each piece
+    /// between them is integrated separately. Returns the count of entries.
+    #[inline]
+    pub(crate) fn smooth_pieces(&self, bounds: &mut [f64; MAX_PIECE_BOUNDS]) -> usize {
+        let (qa, qb, qc) = self.spool;
+        let p = self.model.params();
+        let mut n = 1;
+        bounds[0] = 0.0;
+        for edge in [-p.spool_limit, p.dead_band_neg, p.dead_band_pos, p.spool_limit] {
+            let c = qc - edge;
+            let mut push = |s: f64| {
+                if s > 1e-9 && s < 1.0 - 1e-9 {
+                    bounds[n] = s;
+                    n += 1;
+                }
+            };
+            if qa.abs() < 1e-12 * (qb.abs() + c.abs() + 1.0) {
+                if qb != 0.0 {
+                    push(-c / qb);
+                }
+            } else {
+                let disc = qb * qb - 4.0 * qa * c;
+                if disc >= 0.0 {
+                    // Numerically stable roots of qa s^2 + qb s + c.
+                    let q = -0.5 * (qb + disc.sqrt().copysign(qb));
+                    push(q / qa);
+                    if q != 0.0 {
+                        push(c / q);
+                    }
+                }
+            }
+        }
+        bounds[1..n].sort_unstable_by(f64::total_cmp);
+        bounds[n] = 1.0;
+        n + 1
+    }
+}
+
+impl PlantOverSubstep<'_> {
+    /// The substep of a valve held on its seat, if it stays held: lift,
+    /// velocity and bristle do not move (the seat's reaction balances eq. 1;
+    /// eq. 22 with v = 0), so only the pressures do (eqs. 2-9 with y' = 0).
+    /// Chambers B and D, the stiff part of the plant through their ports (up
+    /// to 1e6 1/s), take one exponential Euler step x + h phi_1(h J) f, exact
+    /// for their port law linearized at the substep's start; it is taken only
+    /// while both are in the laminar region within dP_lam of P_l, where that
+    /// law is a gentle cubic (seated, they sit a few hundred Pa from P_l;
+    /// outside it, linearizing the square root law would overshoot). Chamber C, driven by the moving spool, is integrated
+    /// by `method` over the smooth pieces with P_B and P_D at their start
+    /// values, which enter its rate only through the leakage C_lB, C_lD.
+    /// None when the valve is not held at the start or at the end: the
+    /// caller then integrates the full plant.
+    pub(crate) fn held_on_seat(
+        &self,
+        s: &PlantState,
+        bounds: &[f64],
+        h: f64,
+        method: Method,
+        tick: &mut HeldSubsteps,
+    ) -> Option<PlantState> {
+        let model = self.model;
+        let p = model.params();
+        let laminar = |pressure: f64| (pressure - p.p_l).abs() < p.laminar_dp;
+        let held = |x: &PlantState| {
+            x.lift == 0.0
+                && x.velocity == 0.0
+                && laminar(x.p_b)
+                && laminar(x.p_d)
+                && model.held_by_stop(x, model.net_force(x, model.friction_force(0.0, 0.0, x.bristle, 0.0)))
+        };
+        if tick.last_held != Some(*s) && !held(s) {
+            return None;
+        }
+        let [p_b_rate, _, p_d_rate] = model.pressure_rates(s, 0.0, 0.0);
+        let [w_b, w_d] = *tick.port_weights.get_or_insert_with(|| {
+            let (j_b, j_d) = model.port_rates(s);
+            [h * crate::physics::math::phi1(j_b * h), h * crate::physics::math::phi1(j_d * h)]
+        });
+        let chamber_c = ChamberC { substep: self, p_b: s.p_b, p_d: s.p_d };
+        let mut p_c = [s.p_c];
+        for w in bounds.windows(2) {
+            p_c = method.step(&chamber_c, w[0] * h, &p_c, (w[1] - w[0]) * h);
+        }
+        let end = PlantState {
+            p_b: (s.p_b + w_b * p_b_rate).max(p.p_min),
+            p_c: p_c[0].max(p.p_min),
+            p_d: (s.p_d + w_d * p_d_rate).max(p.p_min),
+            ..*s
+        };
+        tick.last_held = held(&end).then_some(end);
+        tick.last_held
+    }
+}
+
+/// What the held substeps of one tick share: the exponential Euler weights
+/// h phi_1(h J) of chambers B and D, taken at the tick's first held substep
+/// (seated, B and D move by pascals within a tick, so their port slope J does
+/// not change; a step x + w f keeps the exact equilibrium f = 0 for any w),
+/// and the last state found held, so it is not checked twice.
+#[derive(Default)]
+pub(crate) struct HeldSubsteps {
+    port_weights: Option<[f64; 2]>,
+    last_held: Option<PlantState>,
+}
+
+/// Chamber C of a seated valve, eqs. (3), (6), (8)-(9) with y' = 0 and
+/// P_B, P_D given: dP_C/dt = beta_e / V_C (Q_C(x_v(t), P_C) - Q_CB - Q_CD).
+struct ChamberC<'a, 'b> {
+    substep: &'a PlantOverSubstep<'b>,
+    p_b: f64,
+    p_d: f64,
+}
+
+impl OdeSystem<1> for ChamberC<'_, '_> {
+    #[inline]
+    fn arrow_jacobian(&self, t: f64, x: &[f64; 1]) -> Arrow<1> {
+        let model = self.substep.model;
+        let (opening, opening_rate) = self.substep.opening_and_rate_at(t);
+        let time_rate = [model.chamber_c_time_rate(x[0], opening, opening_rate)];
+        Arrow { hub: 0, diagonal: [model.chamber_c_slope(x[0], opening)], column: [0.0], row: [0.0], time_rate }
+    }
+
+    #[inline]
+    fn derivative(&self, t: f64, x: &[f64; 1]) -> [f64; 1] {
+        let model = self.substep.model;
+        let p = model.params();
+        let p_c = x[0];
+        let flow =
+            model.valve_flow(self.substep.opening_at(t), p_c) - p.c_lb * (p_c - self.p_b) - p.c_ld * (p_c - self.p_d);
+        let rate = model.beta_over_v_c * flow;
+        [if p_c <= p.p_min && rate < 0.0 { 0.0 } else { rate }]
+    }
+}
+
+impl OdeSystem<STATE_DIM> for PlantOverSubstep<'_> {
+    #[inline]
+    fn derivative(&self, t: f64, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
+        self.model.rhs(&PlantState::from_array(x), self.opening_at(t)).to_array()
+    }
+
+    #[inline]
+    fn stiff_diagonal(&self, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
+        let (b, d) = self.model.port_rates(&PlantState::from_array(x));
+        [0.0, 0.0, b, 0.0, d, 0.0]
+    }
+
+    #[inline]
+    fn arrow_jacobian(&self, t: f64, x: &[f64; STATE_DIM]) -> Arrow<STATE_DIM> {
+        let (opening, opening_rate) = self.opening_and_rate_at(t);
+        self.model.arrow_jacobian(&PlantState::from_array(x), opening, opening_rate)
+    }
+}
+
+/// Puts a state that stepped through a stop or below the cavitation floor back
+/// on it. Returns the landing velocity \[m/s, positive\] if the valve reached
+/// the seat during the step, linearly interpolated at lift 0.
+#[inline]
+pub(crate) fn project_onto_stops(before: &PlantState, after: &mut PlantState, p: &Params) -> Option<f64> {
+    let mut landing = None;
+    if after.lift < 0.0 {
+        if before.lift > 0.0 {
+            let frac = before.lift / (before.lift - after.lift);
+            let v = before.velocity + frac * (after.velocity - before.velocity);
+            landing = Some((-v).max(0.0));
+        }
+        after.lift = 0.0;
+        after.velocity = after.velocity.max(0.0);
+    } else if after.lift > p.stroke_end {
+        after.lift = p.stroke_end;
+        after.velocity = after.velocity.min(0.0);
+    }
+    after.p_b = after.p_b.max(p.p_min);
+    after.p_c = after.p_c.max(p.p_min);
+    after.p_d = after.p_d.max(p.p_min);
+    landing
+}
