@@ -6,39 +6,45 @@ PY := $(VENV)/bin/python
 
 .PHONY: setup develop run demo report sweep test test-quick test-rust test-python fuzz bench bench-python lint tables
 
-# The main job: the paper cases, a short training of a residual agent, and the
-# report of learned (that agent and the shipped ones) versus backstepping.
-# About 8.5 min and 7 GB from a fresh clone (6 min of it the set-up), 5 min after.
+# The main job: a short training of a residual agent on -v2 and the report of
+# its measured change (and the shipped -v2 residual agent's) against BIF and
+# BIF+ILC on -v2, tracking and seating. About 9 min from a fresh clone (6 of
+# them the set-up), 3 min after.
 DEMO ?= runs/demo
 demo:
-	@echo "== demo 1/4: set-up (about 6 min from a fresh clone, under a minute once done)"
+	@echo "== demo 1/3: set-up (about 6 min from a fresh clone, under a minute once done)"
 	@$(MAKE) --no-print-directory develop
-	@echo "== demo 2/4: paper cases 1-4 with BIF, noBIF, PID and BIF+ILC on noisy sensors (about 2 min: Rust release build, then the table)"
-	@$(MAKE) --no-print-directory run
-	@echo "== demo 3/4: training a residual SAC agent for 100 000 steps (about 2.5 min, progress bar below)"
+	@echo "== demo 2/3: training the -v2 residual configuration for 50 000 steps (about 1.5 min)"
 	rm -rf $(DEMO)
-	$(PY) -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v0 --timesteps 100000 --seed 0 --output $(DEMO)/residual
-	@echo "== demo 4/4: learned versus backstepping on the same episodes (about 1.5 min)"
-	$(PY) -m agents.evaluate --agent demo-residual=$(DEMO)/residual --agent residual=agents/results/residual \
-		--agent gains=agents/results/gains --episodes 10 --paper-seeds 1 --output $(DEMO)/report
+	$(PY) -m agents.train --config residual --timesteps 50000 --eval-freq 25000 --checkpoint-freq 25000 --seed 0 --output $(DEMO)/residual
+	@echo "== demo 3/3: learned versus BIF and BIF+ILC on the same -v2 episodes (about 1.5 min)"
+	$(PY) -m agents.evaluate --agent demo-residual=$(DEMO)/residual --agent residual=agents/results/v2/residual/seed0 \
+		--controllers bif bif+ilc --sets paper randomized-plants mismatch --episodes 8 --paper-seeds 1 --output $(DEMO)/report
 	@echo "== demo done: the report is $(DEMO)/report/report.md"
 
-# Regenerates agents/results/report.{json,md} and its figures from the shipped agents: the -v1
-# configurations with all their seeds (agents/results/v1, trained by `make sweep`), then the
-# single-seed -v0 agents in a section of their own. About 15 min on 2 cores.
+# Regenerates agents/results/report.{json,md} and its figures from the shipped agents: the -v2
+# configurations with all their seeds (agents/results/v2, trained by `make sweep`) and the
+# residual-scale run, then the -v1 and the -v0 agents, each in a section of their own on their
+# own plant. About 35 min on 2 cores.
 report: develop
-	$(PY) -m agents.evaluate --agent residual=agents/results/v1/residual --agent gains=agents/results/v1/gains \
-		--agent residual-ilc=agents/results/v1/residual-ilc \
+	$(PY) -m agents.evaluate --agent residual=agents/results/v2/residual --agent gains=agents/results/v2/gains \
+		--agent residual-ilc=agents/results/v2/residual-ilc --agent residual-scale2=agents/results/v2-scale/residual-scale2 \
+		--agent residual-v1=agents/results/v1/residual-v1 --agent gains-v1=agents/results/v1/gains-v1 \
+		--agent residual-ilc-v1=agents/results/v1/residual-ilc-v1 \
 		--agent residual-v0=agents/results/residual --agent gains-v0=agents/results/gains \
 		--agent residual-seating1-v0=agents/results/residual-seating1 --agent residual-scale5-v0=agents/results/residual-scale5 \
 		--output agents/results
 
-# Trains the shipped -v1 set: 3 configurations x 3 seeds as Ray Tune trials, 2 at a time on
-# 2 cores (about 75 min); SWEEP_ARGS=--resume continues an interrupted sweep.
+# Trains the shipped -v2 set: 3 configurations x 3 seeds as Ray Tune trials, 2 at a time on
+# 2 cores (about 95 min), then the residual at twice the scale (seed 0, 20 min).
+# SWEEP_ARGS=--resume continues an interrupted sweep. The -v1 set (agents/results/v1) came from
+# the same command with the *-v1 configurations at 150 000 steps.
 SWEEP_ARGS ?=
 sweep: develop
-	$(PY) -m agents.sweep --configs residual gains residual-ilc --seeds 0 1 2 --timesteps 150000 \
-		--cpus-per-trial 1 --output agents/results/v1 $(SWEEP_ARGS)
+	$(PY) -m agents.sweep --configs residual gains residual-ilc --seeds 0 1 2 \
+		--cpus-per-trial 1 --output agents/results/v2 $(SWEEP_ARGS)
+	$(PY) -m agents.sweep --configs residual-scale2 --seeds 0 \
+		--cpus-per-trial 1 --output agents/results/v2-scale $(SWEEP_ARGS)
 
 # The paper's cases (section 5) with BIF, noBIF, PID and BIF+ILC as the -v2 ids run them
 # (realistic sensors over 3 noise seeds, the model estimator, the seat logic, the

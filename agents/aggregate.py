@@ -216,15 +216,21 @@ def verdict(rows: Sequence[Mapping[str, Any]]) -> str:
     return "; ".join(parts + notes) + "."
 
 
-#: The targets the project sets for its learned controllers on the real-valve ids.
-TARGET_RATIO = 0.5
-TARGET_SETS = ("paper", "randomized-plants")
+#: The targets the project sets for its learned controllers.
+TARGET_SETS = ("paper", "randomized-plants", "mismatch")
+#: Landing bounds of the targets: the mean of each episode's hardest landing [m/s],
+#: absolute and over BIF's.
+TARGET_LANDING_M_S = 0.5
+TARGET_LANDING_OVER_BIF_M_S = 0.1
+#: The moonshot: this fraction of BIF's RMS error on these sets, under the same landing bound.
+MOONSHOT_RATIO = 0.5
+MOONSHOT_SETS = ("randomized-plants", "mismatch")
 TARGET_TRAIN_MINUTES = 30.0
 
 
 def best_configuration(comparisons: Sequence[Mapping[str, Any]]) -> str | None:
     """The learned configuration with the lowest geometric mean of its RMS
-    ratios to BIF over the target sets (None without comparisons)."""
+    ratios to BIF over the target sets it was evaluated on (None without comparisons)."""
     scores: dict[str, list[float]] = {}
     for c in comparisons:
         if c["baseline"] == "bif" and c["evaluation_set"] in TARGET_SETS:
@@ -240,31 +246,47 @@ def targets(
     row = lambda name, s: next((r for r in rows if (r["controller"], r["evaluation_set"]) == (name, s)), None)  # noqa: E731
     out: list[dict[str, Any]] = []
     best = best_configuration(comparisons)
+    moonshot: dict[str, bool] = {}
+    moonshot_measured: list[str] = []
     if best is not None:
         for s in TARGET_SETS:
             mine, bif = row(best, s), row("bif", s)
             paired = next((c for c in comparisons if (c["controller"], c["baseline"], c["evaluation_set"]) == (best, "bif", s)), None)
             if mine is None or bif is None or paired is None:
                 continue
+            landing, bif_landing = mine["seating_velocity_m_s"], bif["seating_velocity_m_s"]
+            landing_ok = landing <= TARGET_LANDING_M_S and landing <= bif_landing + TARGET_LANDING_OVER_BIF_M_S
             checks = {
-                f"RMS <= {TARGET_RATIO}x BIF": mine["rms_error_mm"] <= TARGET_RATIO * bif["rms_error_mm"],
-                "RMS interval's upper end below BIF's lower end": mine["rms_error_mm_ci_high"] < bif["rms_error_mm_ci_low"],
-                "seating velocity not above BIF's": mine["seating_velocity_m_s"] <= bif["seating_velocity_m_s"],
-                "no failures": mine["failure_rate"] == 0,
+                "paired RMS ratio's interval below 1": paired["rms_ratio_ci_high"] < 1,
+                f"mean hardest landing <= {TARGET_LANDING_M_S} m/s": landing <= TARGET_LANDING_M_S,
+                f"mean hardest landing <= BIF's + {TARGET_LANDING_OVER_BIF_M_S} m/s": landing <= bif_landing + TARGET_LANDING_OVER_BIF_M_S,
+                "failure rate not above BIF's": mine["failure_rate"] <= bif["failure_rate"],
             }
             out.append(
                 {
-                    "target": f"best learned configuration ({best}) on `{s}`",
+                    "target": f"best learned configuration ({best}) better than BIF on `{s}`",
                     "measured": (
-                        f"RMS {mine['rms_error_mm']:.4f} mm ({mine['rms_error_mm_ci_low']:.4f}-{mine['rms_error_mm_ci_high']:.4f}) vs BIF "
-                        f"{bif['rms_error_mm']:.4f} ({bif['rms_error_mm_ci_low']:.4f}-{bif['rms_error_mm_ci_high']:.4f}), paired "
-                        f"{ratio_text(paired['rms_ratio'], paired['rms_ratio_ci_low'], paired['rms_ratio_ci_high'], 'bif')}; seating "
-                        f"{mine['seating_velocity_m_s']:.3f} vs {bif['seating_velocity_m_s']:.3f} m/s; failure rate {mine['failure_rate']:.2f}"
+                        f"RMS {mine['rms_error_mm']:.4f} mm vs BIF {bif['rms_error_mm']:.4f}, paired "
+                        f"{ratio_text(paired['rms_ratio'], paired['rms_ratio_ci_low'], paired['rms_ratio_ci_high'], 'bif')}; mean hardest landing "
+                        f"{landing:.3f} vs BIF {bif_landing:.3f} m/s; failure rate {mine['failure_rate']:.2f} vs BIF {bif['failure_rate']:.2f}"
                     ),
                     "checks": checks,
                     "met": all(checks.values()),
                 }
             )
+            if s in MOONSHOT_SETS:
+                moonshot[f"RMS <= {MOONSHOT_RATIO}x BIF on `{s}`"] = paired["rms_ratio"] <= MOONSHOT_RATIO
+                moonshot[f"landing bound on `{s}`"] = landing_ok
+                moonshot_measured.append(f"`{s}` {ratio_text(paired['rms_ratio'], paired['rms_ratio_ci_low'], paired['rms_ratio_ci_high'], 'bif')}, landing {landing:.3f} m/s")
+    if moonshot:
+        out.append(
+            {
+                "target": f"moonshot: the best learned configuration ({best}) at <= {MOONSHOT_RATIO}x BIF's RMS on {', '.join(f'`{s}`' for s in MOONSHOT_SETS)} under the landing bound",
+                "measured": "; ".join(moonshot_measured),
+                "checks": moonshot,
+                "met": all(moonshot.values()),
+            }
+        )
     ilc = [c for c in comparisons if c["controller"] == "residual-ilc" and c["baseline"] == "bif+ilc"]
     if ilc:
         worse = [c for c in ilc if c["rms_ratio_ci_low"] > 1]

@@ -1,40 +1,98 @@
-# Agent configurations on the real-valve (-v1) ids. Each one trains with
+# Agent configurations. Each one trains with
 #
 #     python -m agents.train --config NAME --seed N --output DIR
 #
 # (or a grid of them with `python -m agents.sweep`). Keys: algo, env (an id),
 # env_kwargs (over the hyperparameter entry's), override (hyperparameters over
-# the entry's), timesteps, description. Command-line options win over these.
+# the entry's), timesteps, constraint (the landing constraint,
+# agents/constraint.py), description. Command-line options win over these.
 #
-# Every configuration trains on random cycles on randomized true plants, with
-# 30 % of the episodes on the nominal plant itself (nominal_share), with the
-# evaluation's sensor noise, and with landings weighted 100 per (m/s)^2 (the
-# hyperparameter entries of the -v1 ids), so that a policy that degrades the
-# nominal plant or lands harder pays for it in training.
+# The -v2 configurations (residual, gains, residual-ilc) train on random
+# cycles on randomized true plants (the -v2 "Randomized" ids: the seal
+# friction up to 1.5x and the moving mass +-20 % among them, the mismatch
+# where BIF loses most), with 30 % of the episodes on the nominal plant
+# itself (nominal_share), on the -v2 sensors, with
+# - tracking normalized per cycle, so that a 1200 r/min cycle counts as much
+#   as a 120 r/min one with ten times its steps;
+# - landings weighted 100 per (m/s)^2 in the reward, and constrained: a
+#   Lagrange multiplier on the landing cost (speed in excess of 0.3 m/s)
+#   keeps its mean per cycle within 0.1 m/s (a policy that seats every cycle
+#   at 0.4 m/s is at the budget);
+# - a residual of 1 = 1 valve unit (the id's RESIDUAL_SCALE_V2), measured
+#   against twice that by the residual-scale2 run below (docs/agents-results.md).
+# The -v1 configurations (*-v1) are those of the shipped -v1 agents.
 
-_common: &common
+_sac_v2: &sac_v2
+  algo: sac
+  timesteps: 400000
+  override: {initial_action_scale: 0.01}
+
+_training_v2: &training_v2
+  nominal_share: 0.3
+  tracking_normalization: cycle
+  reward_weights: {seating: 100.0}
+
+_landing: &landing
+  budget: 0.1
+  learning_rate: 500.0
+  update_every: 10000
+  multiplier: 0.0
+
+residual:
+  <<: *sac_v2
+  description: valve-command residual on BIF (-v2)
+  env: fvvha_gym/ValveLiftRandomized-v2
+  env_kwargs: *training_v2
+  constraint: *landing
+
+gains:
+  <<: *sac_v2
+  description: gain scheduling of BIF, factors 1/4 to 4 on k_1, k_2, k_vs, k_vc (-v2)
+  env: fvvha_gym/ValveLiftGainsRandomized-v2
+  env_kwargs: *training_v2
+  constraint: *landing
+
+residual-ilc:
+  <<: *sac_v2
+  description: valve-command residual on BIF+ILC (-v2)
+  env: fvvha_gym/ValveLiftRandomized-v2
+  env_kwargs: {<<: *training_v2, baseline: bif+ilc}
+  constraint: *landing
+
+# The residual scale, measured: the residual configuration at twice the
+# id's scale (seed 0).
+residual-scale2:
+  <<: *sac_v2
+  description: the residual configuration with a residual of 1 = 2 valve units (-v2)
+  env: fvvha_gym/ValveLiftRandomized-v2
+  env_kwargs: {<<: *training_v2, residual_scale: 2.0}
+  constraint: *landing
+
+# The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
+# noise, landings weighted 100 per (m/s)^2, no constraint.
+_common_v1: &common_v1
   algo: sac
   timesteps: 200000
 
-_training_plants: &training_plants
+_training_plants_v1: &training_plants_v1
   nominal_share: 0.3
   sensor_noise: {lift: 5.0e-6, p_b: 5000.0, p_c: 5000.0, p_d: 5000.0, spool: 0.01}
   reward_weights: {seating: 100.0}
 
-residual:
-  <<: *common
-  description: valve-command residual on BIF
+residual-v1:
+  <<: *common_v1
+  description: valve-command residual on BIF (-v1)
   env: fvvha_gym/ValveLiftRandomized-v1
-  env_kwargs: *training_plants
+  env_kwargs: *training_plants_v1
 
-gains:
-  <<: *common
-  description: gain scheduling of BIF (factors 1/4 to 4 on k_1, k_2, k_vs, k_vc)
+gains-v1:
+  <<: *common_v1
+  description: gain scheduling of BIF (factors 1/4 to 4 on k_1, k_2, k_vs, k_vc) (-v1)
   env: fvvha_gym/ValveLiftGainsRandomized-v1
-  env_kwargs: *training_plants
+  env_kwargs: *training_plants_v1
 
-residual-ilc:
-  <<: *common
-  description: valve-command residual on BIF+ILC
+residual-ilc-v1:
+  <<: *common_v1
+  description: valve-command residual on BIF+ILC (-v1)
   env: fvvha_gym/ValveLiftRandomized-v1
-  env_kwargs: {<<: *training_plants, baseline: bif+ilc}
+  env_kwargs: {<<: *training_plants_v1, baseline: bif+ilc}

@@ -1,12 +1,12 @@
 """Evaluates saved agents against the analytic controllers (BIF, noBIF, PID,
 BIF+ILC) on the same scenarios with the same seeds, and writes a report folder.
 
-    python -m agents.evaluate --agent residual=agents/results/v1/residual --agent gains=agents/results/v1/gains \\
+    python -m agents.evaluate --agent residual=agents/results/v2/residual --agent gains=agents/results/v2/gains \\
         --output agents/results
 
-An agent is a run folder (or model file), or a configuration's folder whose
-subfolders are its runs (one per training seed), as ``agents.sweep`` writes
-them. Agents trained on another plant (the ``-v0`` ids) are evaluated on
+An agent is a run folder (its model selected on validation, ``best/``, where
+it has one) or a model file, or a configuration's folder whose subfolders are
+its runs (one per training seed), as ``agents.sweep`` writes them. Agents trained on another plant (the ``-v0`` ids) are evaluated on
 their own, with the analytic controllers on that plant, in a section of their
 own. Writes ``report.json`` (one row per controller and evaluation set, over
 all its seeds), ``report_seeds.json`` (one row per training seed),
@@ -36,11 +36,12 @@ from .aggregate import aggregate_row, paired_comparisons, summary_lines, target_
 from .config import RunRecord, check_env_id, model_path_of
 from .errors import AgentError, run_command
 from .evaluation import ANALYTIC, EVALUATION_SETS, Controller, Evaluation, evaluate, plant_kwargs
+from .validation import shipped_model
 from .report import SEED_ROW_KEYS, markdown, plot_rms, plot_seed_strip, plot_traces, write_json
 
 
 #: The environment of an evaluation without agents.
-DEFAULT_ENV = "fvvha_gym/ValveLift-v1"
+DEFAULT_ENV = "fvvha_gym/ValveLift-v2"
 #: The exported policy beside each model.
 POLICY_FILE = "policy.safetensors"
 #: The exported policy beside each model.
@@ -96,7 +97,7 @@ class PlantGroup:
 def learned_controller(name: str, run: Path, native: bool) -> tuple[RunRecord, Controller]:
     """A run's record and its controller: the torch model, or with `native` its exported policy."""
     if not native:
-        agent = load(model_path_of(run))
+        agent = load(shipped_model(run))
         return RunRecord(**agent.record), Controller.learned(name, agent)
     folder = run_folder_of(model_path_of(run))
     policy_file = folder / POLICY_FILE
@@ -136,7 +137,8 @@ def plant_groups(args: argparse.Namespace) -> list[PlantGroup]:
         env_id = args.env or DEFAULT_ENV
         check_env_id(env_id)
         return [PlantGroup(env_id)]
-    return sorted(groups.values(), key=lambda g: g.env_id.endswith("-v0"))
+    # The newest version first: its section opens the report and carries the targets.
+    return sorted(groups.values(), key=lambda g: -int(g.env_id.rpartition("-v")[2]))
 
 
 @dataclass

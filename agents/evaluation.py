@@ -2,7 +2,8 @@
 scenarios, plants and seeds for every controller, per-episode metrics, and
 their summary with 95 % confidence intervals.
 
-Evaluation sets (all with the sensor noise of :data:`SENSOR_NOISE`):
+Evaluation sets, all on the sensors of the evaluated id (:func:`sensors_of`:
+``-v2``'s realistic sensors, else the noise of :data:`SENSOR_NOISE`):
 
 - ``paper``: the paper's cases 1-4 on the nominal plant (case 1 at 12, 10,
   8 and 5 mm, case 2, case 3 = transient lift, case 4 = transient speed);
@@ -10,9 +11,14 @@ Evaluation sets (all with the sensor noise of :data:`SENSOR_NOISE`):
   on the nominal plant;
 - ``randomized-plants``: the random scenario on true plants drawn from
   :func:`held_out_randomization`, ranges 1.5 times as wide as the training
-  ones of the evaluated environment version (``fvvha_gym.DEFAULT_RANDOMIZATION``
-  for ``-v1``, ``fvvha_gym.RANDOMIZATION_V0`` for ``-v0``), so part of the
-  plants lie outside what any agent trained on the registered ids has seen.
+  ones of the evaluated environment version (``fvvha_gym.RANDOMIZATION_V2``
+  for ``-v2``, ``DEFAULT_RANDOMIZATION`` for ``-v1``, ``RANDOMIZATION_V0``
+  for ``-v0``), so part of the plants lie outside what any agent trained on
+  the registered ids has seen;
+- ``mismatch``: the single-parameter changes of the plant crate's
+  ``mismatch`` example (:data:`MISMATCHES`: valve flow gain -20 %, friction
+  x1.5, moving mass +20 %), each on random cycles, the controllers keeping
+  the nominal model.
 
 Every controller runs on the plant (valve file) and gain set of one
 environment id: the agents' recorded one, or ``--env``.
@@ -31,16 +37,26 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import fvvha_gym
-from fvvha_gym import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, NativePolicy
+from fvvha_gym import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, RANDOMIZATION_V2, NativePolicy
 from fvvha_gym.agents import Agent
 from fvvha_gym.policy import EPISODE_KEYS, training_kwargs
 from fvvha_gym.vector import ValveLiftVectorEnv
 
-EVALUATION_SETS = ("paper", "random", "randomized-plants")
+EVALUATION_SETS = ("paper", "random", "randomized-plants", "mismatch")
 ANALYTIC = ("bif", "nobif", "pid", "bif+ilc")
-#: Sensor noise of every evaluation set: the mismatch table's (docs/controllers.md): lift
-#: 5 um, pressures 5 kPa, spool 0.01 units (standard deviations).
+#: Sensor noise of the evaluation sets on ids with ideal sensors (``-v0``,
+#: ``-v1``): the mismatch table's (docs/controllers.md): lift 5 um, pressures
+#: 5 kPa, spool 0.01 units (standard deviations).
 SENSOR_NOISE = {"lift": 5e-6, "p_b": 5e3, "p_c": 5e3, "p_d": 5e3, "spool": 0.01}
+#: The ``mismatch`` set: the true plant's single-parameter changes of the
+#: ``mismatch`` example, as factors on the nominal parameters. The friction
+#: force is mu_d delta (sigma_0 z + sigma_1 dz/dt + sigma_2 v) (eqs. 14-16),
+#: so sigma_0..2 x1.5 is the whole friction force x1.5.
+MISMATCHES: dict[str, dict[str, float]] = {
+    "valve-flow-gain-20%": {"c_dc": 0.8},
+    "friction-x1.5": {"sigma0": 1.5, "sigma1": 1.5, "sigma2": 1.5},
+    "moving-mass+20%": {"m": 1.2},
+}
 #: Environment arguments that choose the plant and the gains of an id.
 PLANT_KEYS = ("valve", "gains", "estimator", "seat_logic", "integrator", "substeps")
 
@@ -52,16 +68,24 @@ def plant_kwargs(env_id: str) -> dict[str, Any]:
     return {key: registered[key] for key in PLANT_KEYS if key in registered}
 
 
+def sensors_of(env_id: str) -> Any:
+    """The sensors of the evaluation sets on `env_id`: the id's own where it
+    registers realistic ones (``-v2``), else :data:`SENSOR_NOISE`."""
+    registered = gym.spec(env_id).kwargs.get("sensor_noise")
+    return SENSOR_NOISE if registered in (None, "ideal") else registered
+
+
 def held_out_randomization(env_id: str) -> dict[str, tuple[float, float]]:
     """Held-out true-plant factor ranges: the training ranges of the id's
     version widened 1.5x about 1."""
-    training = RANDOMIZATION_V0 if env_id.endswith("-v0") else DEFAULT_RANDOMIZATION
+    training = RANDOMIZATION_V0 if env_id.endswith("-v0") else RANDOMIZATION_V2 if env_id.endswith("-v2") else DEFAULT_RANDOMIZATION
     return {name: (1.0 - 1.5 * (1.0 - low), 1.0 + 1.5 * (high - 1.0)) for name, (low, high) in training.items()}
 #: Engine cycles of a steady or random episode; the first one settles the
 #: delay measurement (eqs. 18-20) and is not scored.
 STEADY_CYCLES = 3
-#: Seeds of the evaluation, apart from those of training (0 + i) and of the
-#: training runs' periodic evaluation (1 000 000 + i).
+#: Seeds of the evaluation, apart from those of training and validation
+#: (62-bit seeds of each run's SeedSequence streams; runs recorded before the
+#: streams: seed + i and seed + 1 000 000 + i).
 SEED_BASE = 2_000_000
 
 
@@ -77,7 +101,7 @@ class Group:
 
 def groups(evaluation_set: str, episodes: int, paper_seeds: int, env_id: str) -> list[Group]:
     """The episode groups of an evaluation set on the plant of `env_id`."""
-    noisy = {"sensor_noise": SENSOR_NOISE}
+    noisy = {"sensor_noise": sensors_of(env_id)}
     if evaluation_set == "paper":
         seeds = tuple(SEED_BASE + i for i in range(paper_seeds))
         cases: list[tuple[str, dict[str, Any]]] = [(f"case1-{lift}mm", {"engine_speed_rpm": 1200.0, "lift_mm": float(lift), "cycles": STEADY_CYCLES}) for lift in (12, 10, 8, 5)]
@@ -93,6 +117,12 @@ def groups(evaluation_set: str, episodes: int, paper_seeds: int, env_id: str) ->
     if evaluation_set == "randomized-plants":
         kwargs = {"scenario": "random", "cycles": STEADY_CYCLES, "randomize": held_out_randomization(env_id), **noisy}
         return [Group("randomized-plants", "randomized-plants", kwargs, seeds)]
+    if evaluation_set == "mismatch":
+        # One fixed true plant per change: a range of width 0, drawn in every episode.
+        return [
+            Group("mismatch", name, {"scenario": "random", "cycles": STEADY_CYCLES, "randomize": {k: (f, f) for k, f in factors.items()}, **noisy}, seeds)
+            for name, factors in MISMATCHES.items()
+        ]
     raise ValueError(f"unknown evaluation set {evaluation_set!r}")
 
 
@@ -127,18 +157,25 @@ class Controller:
         return cls(name, policy.task_kwargs(), policy.predict, seed, native=policy)
 
 
+#: The sampled signals of a :class:`Trace`.
+TRACE_SIGNALS = ("time", "reference", "lift", "command", "spool")
+
+
 @dataclass
 class Trace:
-    """One episode's trajectory, one sample per agent step (SI, valve units)."""
+    """One episode's trajectory, one sample per agent step (SI, valve units;
+    the true spool position), and why it ended early, if it did."""
 
     time: list[float] = field(default_factory=list)
     reference: list[float] = field(default_factory=list)
     lift: list[float] = field(default_factory=list)
     command: list[float] = field(default_factory=list)
     spool: list[float] = field(default_factory=list)
+    #: The termination reason of an episode that ended before its last cycle.
+    termination: str | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {key: np.asarray(value) for key, value in self.__dict__.items()}
+        return {key: np.asarray(getattr(self, key)) for key in TRACE_SIGNALS}
 
 
 @dataclass
@@ -209,7 +246,7 @@ def run_group(controller: Controller, group: Group, trace: bool = False) -> tupl
             recorded.reference.append(float(info["reference"][0]))
             recorded.lift.append(float(info["lift"][0]))
             recorded.command.append(float(info["command"][0]))
-            recorded.spool.append(float(obs[0, 10]) * 10.0)
+            recorded.spool.append(float(info["spool"][0]))
         if "cycle" in info:
             for i in np.flatnonzero(info["_cycle"] & active):
                 metrics = info["cycle"]
@@ -221,6 +258,8 @@ def run_group(controller: Controller, group: Group, trace: bool = False) -> tupl
         active &= ~(terminated | truncated)
     env.close()
     results = [score(cycles[i], termination[i] is not None, termination[i]) for i in range(n)]
+    if recorded is not None:
+        recorded.termination = termination[0]
     return results, recorded
 
 
@@ -246,7 +285,7 @@ def run_native_group(
     if trace:
         # The ticks that end each agent step: the samples of run_group's trace.
         t = {key: values[decimation - 1 :: decimation].tolist() for key, values in runs[0].trajectory.items()}
-        recorded = Trace(time=t["time"], reference=t["reference"], lift=t["lift"], command=t["command"], spool=t["spool"])
+        recorded = Trace(termination=runs[0].termination, **{key: t[key] for key in TRACE_SIGNALS})
     return results, recorded
 
 
@@ -273,7 +312,7 @@ class Evaluation:
 
 
 #: Groups whose first episode is recorded for the figures.
-TRACED = ("case1-12mm", "case1-10mm", "case1-8mm", "case1-5mm", "case2", "case3", "case4", "randomized-plants")
+TRACED = ("case1-12mm", "case1-10mm", "case1-8mm", "case1-5mm", "case2", "case3", "case4", "randomized-plants", "friction-x1.5")
 
 
 def evaluate(
@@ -301,9 +340,12 @@ def evaluate(
 
 def describe_sets(env_id: str) -> Mapping[str, str]:
     ranges = ", ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in held_out_randomization(env_id).items())
-    noise = "sensor noise: lift 5 um, pressures 5 kPa, spool 0.01 units (std)"
+    sensors = sensors_of(env_id)
+    noise = "sensor noise: lift 5 um, pressures 5 kPa, spool 0.01 units (std)" if sensors is SENSOR_NOISE else f"the id's sensors ({sensors!r})"
+    changes = "; ".join(f"{name}: " + ", ".join(f"{k} x{f:g}" for k, f in factors.items()) for name, factors in MISMATCHES.items())
     return {
         "paper": f"paper cases 1-4 on the nominal plant (case 1 at 12/10/8/5 mm, case 2 at 120 r/min, case 3 transient lift, case 4 transient speed); {noise}",
         "random": f"random cycles (120-1200 r/min, 5-12 mm, 220-300 deg CA), nominal plant, {STEADY_CYCLES} cycles per episode; {noise}",
         "randomized-plants": f"random cycles on held-out true plants, factors {ranges} (training: 2/3 of each half-width); {noise}",
+        "mismatch": f"random cycles on true plants with one change each ({changes}), controllers on the nominal model; {noise}",
     }

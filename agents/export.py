@@ -36,7 +36,7 @@ from fvvha_gym import _config
 from fvvha_gym.agents import Agent, load
 from fvvha_gym.policy import training_kwargs
 
-from .config import model_path_of
+from .validation import shipped_model
 from .errors import AgentError, run_command
 
 #: Keep equal to ``fvvha_plant::policy::{FORMAT_VERSION, METADATA_KEY}``.
@@ -287,7 +287,7 @@ def write_onnx(network: ExportedPolicy, path: Path) -> None:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m agents.export", description=__doc__.split("\n\n")[0])
-    p.add_argument("run", type=Path, help="training output folder (or its model .zip)")
+    p.add_argument("run", type=Path, help="training output folder (its model selected on validation, best/, where it has one) or a model .zip")
     p.add_argument("--out", type=Path, required=True, help="policy file to write (.safetensors)")
     p.add_argument("--onnx", type=Path, default=None, help="also write the ONNX graph of the same function here")
     p.add_argument("--name", default=None, help="the policy's name (default: the run folder's)")
@@ -296,7 +296,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    agent = load(model_path_of(args.run))
+    agent = load(shipped_model(args.run))
     name = args.name or (args.run.name if args.run.is_dir() else args.run.parent.name)
     network = write_policy(agent, args.out, name)
     if args.onnx is not None:

@@ -157,7 +157,7 @@ TRACE_FIGURES = (
     ),
     Figure(
         "fig4_valve_signals",
-        "Fig. 4 (continued). Valve command and measured spool displacement over the last cycle of case 1 at 12 mm, "
+        "Fig. 4 (continued). Valve command and (true) spool displacement over the last cycle of case 1 at 12 mm, "
         "one row per controller: the running mean over 2 ms (black) inside the range the signal covers in that window "
         "(the controllers switch between the spool stops at +-10 valve units faster than a line can show).",
         ("case1-12mm",),
@@ -190,6 +190,11 @@ TRACE_FIGURES = (
         "randomized_plant",
         "Lift and tracking error on one held-out randomized plant (not in the paper).",
         ("randomized-plants",),
+    ),
+    Figure(
+        "mismatch_friction",
+        "Lift and tracking error with the friction force 1.5 times the nominal model's (the `mismatch` set; not in the paper).",
+        ("friction-x1.5",),
     ),
 )
 RMS_FIGURE = Figure("rms_by_set", "RMS lift error per controller and evaluation set, with 95 % confidence intervals.", ())
@@ -257,18 +262,38 @@ def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list
         axis.set_xlabel("time [s]" if cycle_seconds is None else "time in the cycle [ms]")
 
     def plot_lift(axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
-        for index, (label, trace) in enumerate(chosen.items()):
-            t, data = series(trace, cycle_seconds)
-            if index == 0:
-                axis.plot(t, data["reference"] * 1e3, "k--", lw=1.5, label="reference x_1d", zorder=len(chosen) + 3)
+        drawn = {label: series(trace, cycle_seconds) for label, trace in chosen.items()}
+        # The reference of the longest episode: it spans the whole cycle even where others ended early.
+        t_ref, longest = max(drawn.values(), key=lambda pair: len(pair[0]))
+        axis.plot(t_ref, longest["reference"] * 1e3, "k--", lw=1.8, label="reference x_1d", zorder=len(chosen) + 3)
+        for label, (t, data) in drawn.items():
             axis.plot(t, data["lift"] * 1e3, lw=1, color=colours[label], label=label, zorder=z_order(chosen, label))
+        mark_early_ends(axis, chosen, drawn, lambda data: data["lift"] * 1e3)
         axis.set_ylabel("lift [mm]")
         time_label(axis, cycle_seconds)
 
-    def plot_error(axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
+    def mark_early_ends(axis: Any, chosen: Mapping[str, Trace], drawn: Mapping[str, Any], value: Any) -> None:
+        """An X where an episode ended early, and a note naming each such controller."""
+        notes = []
         for label, trace in chosen.items():
-            t, data = series(trace, cycle_seconds)
+            if trace.termination is None:
+                continue
+            t, data = drawn[label]
+            ended = trace.time[-1] if trace.time else 0.0
+            if len(t):
+                axis.plot(t[-1], value(data)[-1], "X", ms=9, color=colours[label], mec="k", zorder=len(chosen) + 4)
+                notes.append(f"{label}: ended at {ended:.3f} s ({trace.termination})")
+            else:
+                notes.append(f"{label}: ended at {ended:.3f} s ({trace.termination}), before this cycle")
+        if notes:
+            axis.text(0.01, 0.97, "episode ended early (X):\n" + "\n".join(notes), transform=axis.transAxes, va="top", fontsize=8,
+                      bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.6"}, zorder=len(chosen) + 5)
+
+    def plot_error(axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
+        drawn = {label: series(trace, cycle_seconds) for label, trace in chosen.items()}
+        for label, (t, data) in drawn.items():
             axis.plot(t, (data["lift"] - data["reference"]) * 1e3, lw=1, color=colours[label], label=label, zorder=z_order(chosen, label))
+        mark_early_ends(axis, chosen, drawn, lambda data: (data["lift"] - data["reference"]) * 1e3)
         axis.set_ylabel("lift error [mm]")
         axis.set_yscale("symlog", linthresh=ERROR_LINEAR_MM)
         time_label(axis, cycle_seconds)
@@ -306,7 +331,7 @@ def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list
                     axis.set_ylim(-VALVE_LIMIT * 1.1, VALVE_LIMIT * 1.1)
                 row[0].set_ylabel(f"{label}\n[valve units]")
             axes[0, 0].set_title("valve command")
-            axes[0, 1].set_title("measured spool displacement")
+            axes[0, 1].set_title("spool displacement")
             for axis in axes[-1]:
                 time_label(axis, cycle)
             save(fig, figure, axes[0, 0])

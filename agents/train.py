@@ -11,11 +11,17 @@ hyperparameter overrides and timesteps of a configuration of
 The output folder receives ``run.json`` (algorithm, environment id and
 arguments, hyperparameters, seed, versions, status), ``model.zip`` with
 ``vecnormalize.pkl`` (normalization statistics) and, for off-policy
-algorithms, ``replay_buffer.pkl``; ``best/`` (the best model of the periodic
-evaluation on separately seeded environments), ``checkpoints/`` and
-``tensorboard/``. Ctrl-C (or SIGTERM) saves the current model and its
-companions; ``--resume <model or folder>`` continues a run to its
-``--timesteps``.
+algorithms, ``replay_buffer.pkl``; ``best/`` (the model selected on the
+validation episodes with the landing bound applied, :mod:`agents.validation`),
+``checkpoints/`` and ``tensorboard/``. Ctrl-C (or SIGTERM) saves the current
+model and its companions; ``--resume <model or folder>`` continues a run to
+its ``--timesteps``.
+
+Seeds: the run's seed N seeds the agent; the environments' seeds come from
+separate streams of ``numpy.random.SeedSequence(N)`` (its spawned children:
+training, validation, and one per resume), so that no resumed run trains on
+another stream's episodes. A configuration with a ``constraint`` trains
+with a Lagrange multiplier on the landing cost (:mod:`agents.constraint`).
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
@@ -54,11 +60,25 @@ from .config import (
     parse_pairs,
     run_folder_of,
 )
+from .constraint import AdaptMultiplier, Constraint, CostPenalty
 from .errors import AgentError, run_command
+from .validation import DEFAULT_LANDING_BOUND, SelectOnValidation
 
-#: Seed offset of the evaluation environments, away from the training seeds.
-EVAL_SEED_OFFSET = 1_000_000
 DEFAULT_ENV = "fvvha_gym/ValveLift-v0"
+#: The streams of a run's SeedSequence: children 0 (training), 1 (validation)
+#: and 2, whose child k seeds the k-th resume.
+TRAIN_STREAM, VALIDATION_STREAM, RESUME_STREAM = (0,), (1,), (2,)
+#: Seed offset of the validation environments of runs recorded before the
+#: seed streams (their record has ``seed_streams`` false).
+EVAL_SEED_OFFSET = 1_000_000
+
+
+def stream_seed(seed: int, key: tuple[int, ...]) -> int:
+    """The environment seed of stream `key` of run seed `seed`: the state of
+    the child ``SeedSequence(seed).spawn`` gives at that key, as a 62-bit
+    integer (copy i of a batch takes it + i)."""
+    words = np.random.SeedSequence(seed, spawn_key=key).generate_state(2, np.uint32)
+    return (int(words[0]) << 30) ^ int(words[1])
 
 
 def parser() -> argparse.ArgumentParser:
@@ -73,28 +93,16 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output", type=Path, help="output folder (required unless --resume)")
     p.add_argument("--hyperparams", type=Path, help="hyperparameter file (default agents/hyperparams/<algo>.yml)")
     p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE", help="hyperparameters over the file's, values in JSON, e.g. learning_starts=100")
-    p.add_argument("--eval-freq", type=int, default=20_000, help="environment steps between evaluations (0: none); default %(default)s")
-    p.add_argument("--eval-episodes", type=int, default=4, help="episodes per evaluation; default %(default)s")
+    p.add_argument("--eval-freq", type=int, default=20_000, help="environment steps between validation rounds, which select best/ (0: none); default %(default)s")
+    p.add_argument("--eval-episodes", type=int, default=8, help="episodes of the validation set; default %(default)s")
+    p.add_argument("--landing-bound", type=float, default=DEFAULT_LANDING_BOUND, help="mean hardest landing [m/s] of an admissible validation round; default %(default)s")
+    p.add_argument("--constraint", nargs="*", metavar="KEY=VALUE", help="landing constraint settings over the configuration's (budget, learning_rate, update_every, multiplier)")
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="environment steps between checkpoints (0: none); default %(default)s")
     p.add_argument("--num-threads", type=int, help="threads of the Rust batch (default: every core)")
     p.add_argument("--torch-threads", type=int, default=1, help="torch threads; small networks gain nothing from more (default %(default)s)")
     p.add_argument("--resume", type=Path, metavar="MODEL", help="continue from a checkpoint, a model.zip or a run folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
-
-
-class SaveNormalization(BaseCallback):
-    """Saves the training environment's normalization statistics beside the best model."""
-
-    def __init__(self, path: Path) -> None:
-        super().__init__()
-        self.path = path
-
-    def _on_step(self) -> bool:
-        normalization = self.model.get_vec_normalize_env()
-        if normalization is not None:
-            normalization.save(str(self.path))
-        return True
 
 
 def shrink_action_output(model: BaseAlgorithm, scale: float) -> None:
@@ -168,6 +176,11 @@ def new_record(args: argparse.Namespace) -> RunRecord:
     if timesteps is None:
         raise AgentError("--timesteps is required: the hyperparameter entry has no n_timesteps")
     n_envs = args.n_envs or hyperparams.get("n_envs", 8)
+    configured = config.constraint if config else None
+    constraint = None
+    if configured is not None or args.constraint is not None:
+        table = {**(configured or {}), **parse_pairs("--constraint", args.constraint or [])}
+        constraint = Constraint.from_mapping(table, "--constraint").to_dict()
     return RunRecord(
         algo=algo,
         env_id=env_id,
@@ -178,11 +191,22 @@ def new_record(args: argparse.Namespace) -> RunRecord:
         timesteps=int(timesteps),
         num_threads=args.num_threads,
         config=args.config,
+        constraint=constraint,
+        seed_streams=True,
     )
 
 
-def training_env(record: RunRecord, seed: int, normalization_file: Path | None) -> VecEnv:
+def training_env(record: RunRecord, seed: int, normalization_file: Path | None) -> tuple[VecEnv, CostPenalty | None]:
+    """The training environments and, for a constrained run, the penalty wrapper
+    whose multiplier :class:`AdaptMultiplier` adapts."""
     venv = make_env(record.env_id, record.env_kwargs, record.n_envs, seed, record.num_threads)
+    penalty = None
+    if record.constraint is not None:
+        venv = penalty = CostPenalty(venv, record.constraint["multiplier"])
+    return _normalized(record, venv, normalization_file), penalty
+
+
+def _normalized(record: RunRecord, venv: VecEnv, normalization_file: Path | None) -> VecEnv:
     settings = normalization_kwargs(record.hyperparams)
     if settings is None:
         return venv
@@ -193,15 +217,6 @@ def training_env(record: RunRecord, seed: int, normalization_file: Path | None) 
         loaded.training = True
         return loaded
     return VecNormalize(venv, **settings)
-
-
-def eval_env(record: RunRecord, episodes: int) -> VecEnv:
-    venv = make_env(record.env_id, record.env_kwargs, min(episodes, 8), record.seed + EVAL_SEED_OFFSET, 1)
-    settings = normalization_kwargs(record.hyperparams)
-    if settings is None:
-        return venv
-    # Statistics are synchronized from the training env before every evaluation.
-    return VecNormalize(venv, training=False, norm_reward=False, **{k: v for k, v in settings.items() if k not in ("training", "norm_reward")})
 
 
 @dataclass
@@ -242,10 +257,14 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
                 raise AgentError(f"{name} {given!r} differs from the resumed run's {saved!r}")
         if args.timesteps is not None:
             record.timesteps = args.timesteps
-        # The resumed run continues with fresh episodes, reproducibly.
-        env_seed = record.seed + int(load_model(record.algo, model_file).num_timesteps)
+        # The resumed run continues with fresh episodes, reproducibly: the
+        # k-th resume has a stream of its own.
+        if record.seed_streams:
+            env_seed = stream_seed(record.seed, (*RESUME_STREAM, len(record.resumed_with)))
+        else:
+            env_seed = record.seed + int(load_model(record.algo, model_file).num_timesteps)
         statistics = companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None
-        venv = training_env(record, env_seed, statistics)
+        venv, penalty = training_env(record, env_seed, statistics)
         model = load_model(record.algo, model_file, env=venv, tensorboard_log=str(output / "tensorboard"))
         buffer = companion(model_file, "replay_buffer")
         if isinstance(model, OffPolicyAlgorithm):
@@ -261,7 +280,7 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
             raise AgentError(f"{output} already holds a run; use --resume {output} or another --output")
         output.mkdir(parents=True, exist_ok=True)
         cls = algorithm(record.algo)
-        venv = training_env(record, record.seed, None)
+        venv, penalty = training_env(record, stream_seed(record.seed, TRAIN_STREAM), None)
         try:
             model = cls(
                 record.hyperparams.get("policy", "MlpPolicy"),
@@ -298,19 +317,12 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
                 save_vecnormalize=True,
             )
         )
+    if penalty is not None and record.constraint is not None:
+        callbacks.append(AdaptMultiplier(penalty, record.constraint))
     if args.eval_freq:
-        best = output / "best"
-        callbacks.append(
-            EvalCallback(
-                eval_env(record, args.eval_episodes),
-                callback_on_new_best=SaveNormalization(best / NORMALIZATION_FILE),
-                n_eval_episodes=args.eval_episodes,
-                eval_freq=per_env(args.eval_freq),
-                log_path=str(best),
-                best_model_save_path=str(best),
-                verbose=0,
-            )
-        )
+        first = stream_seed(record.seed, VALIDATION_STREAM) if record.seed_streams else record.seed + EVAL_SEED_OFFSET
+        seeds = [first + i for i in range(args.eval_episodes)]
+        callbacks.append(SelectOnValidation(output, record.env_id, record.env_kwargs, seeds, per_env(args.eval_freq), args.landing_bound))
 
     # Both signals save the run, even where SIGINT came in ignored (a background job).
     # Only the main thread may install handlers; elsewhere (a sweep's trial thread)

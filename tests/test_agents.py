@@ -65,7 +65,7 @@ def test_each_algorithm_trains_a_few_hundred_steps_and_is_evaluated(tmp_path: Pa
     record = json.loads((run / "run.json").read_text())
     assert record["status"] == "finished" and record["num_timesteps"] >= 300
     assert record["algo"] == algo and record["env_kwargs"] == {"cycles": 1, "decimation": 25}
-    for name in ("model.zip", "vecnormalize.pkl", "best/best_model.zip", "best/vecnormalize.pkl"):
+    for name in ("model.zip", "vecnormalize.pkl", "best/model.zip", "best/vecnormalize.pkl", "best/selection.json", "best/validation.json"):
         assert (run / name).is_file(), name
     assert list((run / "checkpoints").glob("model_*_steps.zip"))
     assert list((run / "tensorboard").rglob("events.out.tfevents.*"))

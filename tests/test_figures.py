@@ -132,7 +132,7 @@ def test_figures_are_numbered_after_the_paper_and_draw_traced_episodes() -> None
         if match:
             numbered.setdefault(match.group(1), set()).update(figure.groups)
     assert numbered == paper
-    traced_groups = {group.name for s in ("paper", "randomized-plants") for group in evaluation.groups(s, 1, 1, "fvvha_gym/ValveLift-v1")}
+    traced_groups = {group.name for s in ("paper", "randomized-plants", "mismatch") for group in evaluation.groups(s, 1, 1, "fvvha_gym/ValveLift-v1")}
     assert set(evaluation.TRACED) <= traced_groups
     assert {group for figure in report.TRACE_FIGURES for group in figure.groups} == set(evaluation.TRACED)
 
@@ -149,3 +149,26 @@ def test_a_signal_switching_between_the_stops_reads_as_its_mean_inside_its_envel
     mean, low, high = report.running_band(time, switching)
     assert np.all(np.abs(mean[10:-10]) <= 1.0)
     assert np.all(low == -10.0) and np.all(high == 10.0)
+
+
+def test_an_episode_that_ended_early_is_marked_and_the_reference_spans_the_whole_cycle(tmp_path: Path) -> None:
+    figure = next(f for f in report.TRACE_FIGURES if f.name == "fig4_case1_12mm")
+    traces = {name: synthetic_trace(i) for i, name in enumerate(CONTROLLERS)}
+    # The first controller, whose trace would otherwise give the reference, ends in the second cycle.
+    short = traces["bif"]
+    cut = len(short.time) // 2
+    traces["bif"] = Trace(short.time[:cut], short.reference[:cut], short.lift[:cut], short.command[:cut], short.spool[:cut], termination="lift_error")
+    kept: list[Any] = []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(report, "TRACE_FIGURES", (figure,))
+        patch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+        report.plot_traces({"case1-12mm": traces}, tmp_path)
+    single, whole, error = kept[0].axes
+    for axis, ended in ((single, "before this cycle"), (whole, "(lift_error)"), (error, "before this cycle")):
+        notes = [t.get_text() for t in axis.texts]
+        assert any("episode ended early" in n and "bif: ended at 0.150 s" in n and ended in n for n in notes), notes
+    reference = next(line for line in whole.get_lines() if line.get_label() == "reference x_1d")
+    assert reference.get_xdata()[-1] == pytest.approx(traces["pid"].time[-1])
+    markers = [line for line in whole.get_lines() if line.get_marker() == "X"]
+    assert len(markers) == 1 and markers[0].get_xdata()[0] == pytest.approx(short.time[cut - 1])
+    plt.close(kept[0])

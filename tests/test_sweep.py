@@ -31,7 +31,7 @@ def test_a_two_trial_sweep_trains_both_and_resumes_a_killed_one_only(tmp_path: P
     first = sweep("--configs", "residual", "gains", "--seeds", "3", "--output", str(out), *TINY)
     assert first.returncode == 0, first.stderr[-3000:]
     residual, gains = out / "residual" / "seed3", out / "gains" / "seed3"
-    for folder, env_id in ((residual, "fvvha_gym/ValveLiftRandomized-v1"), (gains, "fvvha_gym/ValveLiftGainsRandomized-v1")):
+    for folder, env_id in ((residual, "fvvha_gym/ValveLiftRandomized-v2"), (gains, "fvvha_gym/ValveLiftGainsRandomized-v2")):
         run = record(folder)
         assert (run["status"], run["num_timesteps"], run["seed"], run["env_id"]) == ("finished", 600, 3, env_id)
         assert run["config"] == folder.parent.name and run["env_kwargs"]["nominal_share"] > 0

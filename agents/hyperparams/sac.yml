@@ -3,13 +3,16 @@
 # arguments), env_kwargs, initial_action_scale (factor on the initial weights
 # of the action mean, so a residual starts near zero); every other key is an
 # argument of stable_baselines3.SAC.
+#
+# The -v2 entries hold only keys that rl-zoo3 reads too, so this file is its
+# --conf-file as it is (docs/agents.md); their initial action scale is set by
+# the configurations (agents/configs.yml, override).
 
-default: &default
+_sac: &sac
   n_timesteps: 200000
   n_envs: 8
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
-  initial_action_scale: 0.01
   learning_rate: 0.0003
   buffer_size: 300000
   batch_size: 256
@@ -22,6 +25,10 @@ default: &default
   use_sde: true
   use_sde_at_warmup: true
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
+
+default: &default
+  <<: *sac
+  initial_action_scale: 0.01
 
 # The shipped residual agent: residual of up to the whole valve range (10
 # units) on BIF, random cycles on randomized plants, landings weighted 100
@@ -44,4 +51,15 @@ fvvha_gym/ValveLiftRandomized-v1:
 
 fvvha_gym/ValveLiftGainsRandomized-v1:
   <<: *default
+  env_kwargs: {gain_range: 4.0}
+
+# The -v2 ids: the same settings (rl-zoo3 reads these entries as they are).
+fvvha_gym/ValveLift-v2:
+  <<: *sac
+
+fvvha_gym/ValveLiftRandomized-v2:
+  <<: *sac
+
+fvvha_gym/ValveLiftGainsRandomized-v2:
+  <<: *sac
   env_kwargs: {gain_range: 4.0}

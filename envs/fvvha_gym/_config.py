@@ -41,6 +41,11 @@ SCENARIOS = ("steady", "random", "transient-lift", "transient-speed")
 INTEGRATORS = ("rk4", "etdrk4", "ros2", "heun", "euler")
 SENSOR_CHANNELS = ("lift", "p_b", "p_c", "p_d", "spool")
 REWARD_TERMS = ("tracking", "effort", "seating", "failure")
+#: How the tracking term counts a step: ``"step"`` (every step alike, the
+#: default) or ``"cycle"`` (every engine cycle alike, whatever its speed).
+TRACKING_NORMALIZATIONS = ("step", "cycle")
+#: The default landing-speed limit of ``info["cost"]`` [m/s].
+DEFAULT_LANDING_SPEED_LIMIT = 0.3
 #: The paper's ranges of the random scenario (section 2).
 RANDOM_RPM = (120.0, 1200.0)
 RANDOM_LIFT_MM = (5.0, 12.0)
@@ -345,6 +350,8 @@ def _task_config(
     integrator: str = "rk4",
     substeps: int = 8,
     max_episode_steps: int | None = None,
+    tracking_normalization: str = "step",
+    landing_speed_limit: float = DEFAULT_LANDING_SPEED_LIMIT,
 ) -> dict[str, Any]:
     weights = dict(reward_weights or {})
     unknown = set(weights) - set(REWARD_TERMS)
@@ -371,7 +378,20 @@ def _task_config(
         "max_lift_error_mm": _number("max_lift_error_mm", max_lift_error_mm, positive=True),
         "method": _choice("integrator", integrator, INTEGRATORS),
         "substeps": _integer("substeps", substeps),
+        **_cost_and_normalization(tracking_normalization, landing_speed_limit),
     }
+
+
+def _cost_and_normalization(tracking_normalization: str, landing_speed_limit: Any) -> dict[str, Any]:
+    """The tracking normalization and the landing-speed limit, left out when
+    they are the defaults (as the controller options)."""
+    out: dict[str, Any] = {}
+    if _choice("tracking_normalization", tracking_normalization, TRACKING_NORMALIZATIONS) != "step":
+        out["tracking_normalization"] = tracking_normalization
+    limit = _number("landing_speed_limit", landing_speed_limit, minimum=0.0)
+    if limit != DEFAULT_LANDING_SPEED_LIMIT:
+        out["landing_speed_limit"] = limit
+    return out
 
 
 def to_json(config: Mapping[str, Any]) -> str:

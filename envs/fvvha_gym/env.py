@@ -123,6 +123,20 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     ``DEFAULT_FAILURE_PENALTY`` (1000); every reward and term is finite in
     float32.
 
+    With ``tracking_normalization="cycle"`` the tracking term of a step is
+    scaled by 0.1 s / (its engine cycle's period), so that every cycle
+    counts alike: a cycle's terms sum to its mean squared error times the
+    500 steps of a 1200 r/min cycle, at 120 r/min as at 1200 (per step, the
+    default, a 120 r/min cycle weighs ten times a 1200 r/min one).
+
+    ## Cost
+
+    ``info["cost"]``, not part of the reward, follows the Safety-Gymnasium
+    convention of a per-step constraint cost: for each landing on the seat
+    in the step, the landing speed's excess over ``landing_speed_limit``
+    (default 0.3 m/s, a soft landing for a valve train) in m/s, else 0. A
+    constrained agent keeps its expected sum below a budget.
+
     ## Starting State
 
     Valve closed and at rest, chambers at the low pressure, controller reset.
@@ -145,7 +159,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Info
 
     Every step: ``tracking``, ``effort``, ``seating``, ``failure_penalty`` (reward terms),
-    ``lift`` and ``reference`` [m], ``command`` [valve units]. When an engine
+    ``cost`` (the landing cost), ``lift`` and ``reference`` [m], ``command``
+    and the true ``spool`` position [valve units]. When an engine
     cycle completes: ``info["cycle"]`` with the plant crate's per-cycle
     metrics (``max_abs_error``, ``rms_error`` [m], ``seating_velocity``
     [m/s], ``delay_deg`` [deg CA], ``late_closing_ms``: how long the valve
@@ -172,6 +187,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``sensor_noise`` | str, path or mapping | None | None or ``"ideal"``: ideal sensors; ``"default"``: the realistic sensors (lift 5 um, pressures 5 kPa, spool 0.01 units of noise, 16-bit quantization); a sensor file (TOML); or per channel (lift, p_b, p_c, p_d, spool) a noise std in SI units or ``{"noise_std", "quantum"}`` |
     | ``estimator`` | str or mapping | ``"measured"`` | what the analytic controllers read: ``"measured"`` (the readings), ``"lowpass"`` (a first-order filter per channel), ``"model"`` (P_B, P_D from the nominal chamber model corrected by the readings), or ``{"kind", "cutoff_hz", "pressure_correction"}`` |
     | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
+    | ``tracking_normalization`` | str | ``"step"`` | ``"step"`` or ``"cycle"``: the tracking term per step, or scaled so that every engine cycle counts alike |
+    | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess |
     | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2], ``failure`` (the penalty of a numerical failure), each in [0, 1e6] |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
@@ -191,7 +208,9 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
       -inf in float32; only such steps change. ``info`` has the
       ``failure_penalty`` term. Randomization ranges are checked at their
       corners when the environment is made. Pickling and deepcopy take a
-      snapshot of the state instead of replaying the episode.
+      snapshot of the state instead of replaying the episode. ``info`` has
+      the landing cost ``cost``; the options ``tracking_normalization`` and
+      ``landing_speed_limit`` are new (their defaults change nothing).
     * v2: the Rosenbrock-W integrator at 2 substeps (``integrator="ros2"``,
       ``substeps=2``; set in fvvha-gym 0.2, before any ``-v2`` agent was
       trained: as accurate as RK4 x8, stable on the randomized plants' stiffest

@@ -66,8 +66,8 @@ struct Outputs {
 }
 
 /// The rows of `outputs["values"]`.
-pub(crate) const VALUE_ROWS: [&str; 8] =
-    ["reward", "tracking", "effort", "seating", "failure_penalty", "lift", "reference", "command"];
+pub(crate) const VALUE_ROWS: [&str; 10] =
+    ["reward", "tracking", "effort", "seating", "failure_penalty", "cost", "lift", "reference", "command", "spool"];
 /// The rows of `outputs["flags"]`: `stepped` is false for a task that the
 /// step reset (NEXT_STEP) or left alone (its episode ended, no autoreset).
 pub(crate) const FLAG_ROWS: [&str; 5] = ["terminated", "truncated", "stepped", "cycle", "final"];
@@ -273,7 +273,7 @@ impl TaskBatch {
             let task = &mut self.tasks[0];
             let o = detached(py, || task.step(&action))?;
             let obs = PyArray1::from_slice(py, task.observation());
-            let values = [o.tracking, o.effort, o.seating, o.failure, o.lift, o.reference, o.command];
+            let values = [o.tracking, o.effort, o.seating, o.failure, o.cost, o.lift, o.reference, o.command, o.spool];
             let cycle = o.completed_cycle.map(|c| c.to_array());
             let (code, message) = termination_code(o.terminated);
             Ok((obs, o.reward, code != TERMINATION_NONE, o.truncated, values, cycle, code, message))
@@ -514,7 +514,8 @@ impl TaskBatch {
                 continue;
             };
             let o = &outcome;
-            let row = [o.reward, o.tracking, o.effort, o.seating, o.failure, o.lift, o.reference, o.command];
+            let row =
+                [o.reward, o.tracking, o.effort, o.seating, o.failure, o.cost, o.lift, o.reference, o.command, o.spool];
             values.column_mut(i).iter_mut().zip(row).for_each(|(v, x)| *v = x);
             let (code, message) = termination_code(outcome.terminated);
             let completed = outcome.completed_cycle.map(|c| c.to_array());
@@ -556,14 +557,14 @@ pub(crate) fn termination_code(termination: Option<Termination>) -> (i8, Option<
 }
 
 /// What `TaskBatch.step_one` returns: obs, reward, terminated, truncated,
-/// (tracking, effort, seating, failure, lift, reference, command), the completed
+/// (tracking, effort, seating, failure, cost, lift, reference, command, spool), the completed
 /// cycle's metrics, the termination code and a failure message.
 type SingleStep<'py> = (
     Bound<'py, PyArray1<f32>>,
     f64,
     bool,
     bool,
-    [f64; 7],
+    [f64; 9],
     Option<[f64; CycleMetrics::NAMES.len()]>,
     i8,
     Option<String>,

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::randomization::{check_corners, randomized};
-use super::reward::RewardWeights;
+use super::reward::{RewardWeights, TrackingNormalization, DEFAULT_LANDING_SPEED_LIMIT};
 use super::scenario::Scenario;
 use crate::closed_loop::sim::{DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
 use crate::control::{BacksteppingGains, ControllerGains, ControllerKind, ControllerOptions};
@@ -81,6 +81,15 @@ pub struct TaskConfig {
     #[serde(skip_serializing_if = "ControllerOptions::is_default")]
     pub controller_options: ControllerOptions,
     pub reward: RewardWeights,
+    /// How the tracking term counts a step (default per step, as released);
+    /// left out when it is the default, as `controller_options`.
+    #[serde(skip_serializing_if = "TrackingNormalization::is_per_step")]
+    pub tracking_normalization: TrackingNormalization,
+    /// Landing speed above which a landing costs its excess in the step's
+    /// `cost` \[m/s\], in [0, 100] (default [`DEFAULT_LANDING_SPEED_LIMIT`]);
+    /// left out when it is the default.
+    #[serde(skip_serializing_if = "is_default_landing_limit")]
+    pub landing_speed_limit: f64,
     /// Overrides of the nominal parameters by name.
     pub params: BTreeMap<String, f64>,
     /// An episode terminates when |lift - x_1d| exceeds this \[mm\].
@@ -114,6 +123,8 @@ impl Default for TaskConfig {
             sensors: SensorConfig::default(),
             controller_options: ControllerOptions::default(),
             reward: RewardWeights::default(),
+            tracking_normalization: TrackingNormalization::PerStep,
+            landing_speed_limit: DEFAULT_LANDING_SPEED_LIMIT,
             params: BTreeMap::new(),
             max_lift_error_mm: 10.0,
             method: Method::Rk4,
@@ -166,6 +177,9 @@ impl TaskConfig {
         if let Some(steps) = self.max_episode_steps.filter(|s| !(1..=MAX_EPISODE_STEPS).contains(s)) {
             return invalid("max_episode_steps", steps as f64, "an integer in [1, 1000000000]");
         }
+        if !(0.0..=100.0).contains(&self.landing_speed_limit) {
+            return invalid("landing_speed_limit", self.landing_speed_limit, "in [0, 100] m/s");
+        }
         let w = self.reward;
         for (name, value) in [
             ("reward.tracking", w.tracking),
@@ -214,6 +228,10 @@ impl TaskConfig {
         self.scenario.validate()?;
         Ok(nominal)
     }
+}
+
+fn is_default_landing_limit(limit: &f64) -> bool {
+    *limit == DEFAULT_LANDING_SPEED_LIMIT
 }
 
 /// `base` with the gain factors `f` on k_1, k_2 (k_2s1, k_2s2), k_vs (k_vs1,

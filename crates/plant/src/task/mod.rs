@@ -17,7 +17,10 @@ mod termination;
 
 pub use config::{ActionMode, TaskConfig, GAIN_FACTORS, MAX_CYCLES, MAX_DECIMATION, MAX_EPISODE_STEPS};
 pub use observation::{GAIN_FACTOR_NAMES, OBSERVATION_NAMES, OBS_BOUND};
-pub use reward::{RewardWeights, DEFAULT_FAILURE_PENALTY, TERM_LIMIT};
+pub use reward::{
+    RewardWeights, TrackingNormalization, DEFAULT_FAILURE_PENALTY, DEFAULT_LANDING_SPEED_LIMIT, REFERENCE_CYCLE_PERIOD,
+    TERM_LIMIT,
+};
 pub use scenario::{Scenario, MAX_SCHEDULE_CYCLES, RPM_RANGE};
 pub use snapshot::MAGIC as SNAPSHOT_MAGIC;
 pub use termination::Termination;
@@ -40,14 +43,19 @@ pub struct StepOutcome {
     pub seating: f64,
     /// Minus the failure weight on a step that ends in a numerical failure, else 0.
     pub failure: f64,
+    /// The landing cost (not part of the reward): the sum over the step's
+    /// landings of their speed's excess over `landing_speed_limit` \[m/s\].
+    pub cost: f64,
     pub terminated: Option<Termination>,
     pub truncated: bool,
     /// The engine cycle that completed during the step, if any.
     pub completed_cycle: Option<CycleMetrics>,
-    /// True lift, untuned reference \[m\] and applied valve command at the end of the step.
+    /// True lift, untuned reference \[m\], applied valve command and true
+    /// spool position \[valve units\] at the end of the step.
     pub lift: f64,
     pub reference: f64,
     pub command: f64,
+    pub spool: f64,
 }
 
 /// An episode built but not started: see [`Task::next_episode`].
@@ -226,16 +234,19 @@ impl Task {
             effort: -w.effort * residual_action * residual_action,
             seating: 0.0,
             failure: 0.0,
+            cost: 0.0,
             terminated: None,
             truncated: false,
             completed_cycle: None,
             lift: self.sim.state().lift,
             reference: 0.0,
             command: 0.0,
+            spool: self.sim.spool(),
         };
         let mut squared_error_mm = 0.0;
         let mut ticks = 0;
         let bound = self.config.max_lift_error_mm * MM;
+        let cycle_period = self.sim.schedule().cycle_at(self.sim.time()).spec.period();
         for _ in 0..self.config.decimation {
             let report = match self.sim.tick(residual) {
                 Ok(report) => report,
@@ -252,10 +263,12 @@ impl Task {
             squared_error_mm += (error / MM) * (error / MM);
             if let Some(v) = report.landing {
                 outcome.seating -= w.seating * v * v;
+                outcome.cost += reward::landing_cost(v, self.config.landing_speed_limit);
             }
             self.readings = report.readings;
             self.baseline_command = report.baseline_command;
             (outcome.lift, outcome.reference, outcome.command) = (report.state.lift, report.reference, report.command);
+            outcome.spool = self.sim.spool();
             if let Some(cycle) = report.completed_cycle {
                 outcome.completed_cycle = Some(cycle);
             }
@@ -264,7 +277,8 @@ impl Task {
                 break;
             }
         }
-        outcome.tracking = reward::tracking(&w, squared_error_mm, ticks);
+        outcome.tracking =
+            reward::tracking(&w, self.config.tracking_normalization, squared_error_mm, ticks, cycle_period);
         outcome.reward = outcome.tracking + outcome.effort + outcome.seating;
         let failed = matches!(outcome.terminated, Some(Termination::NumericalFailure(_)));
         if let Some(message) = reward::settle_failure(&mut outcome, &w, failed, self.sim.ticks()) {

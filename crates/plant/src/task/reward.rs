@@ -1,5 +1,6 @@
 //! The reward: weighted tracking, effort and seating terms (all <= 0), and
-//! the finite penalty of a step that ends in a numerical failure.
+//! the finite penalty of a step that ends in a numerical failure; beside it,
+//! the landing cost of a constrained formulation.
 
 use serde::{Deserialize, Serialize};
 
@@ -32,10 +33,59 @@ impl Default for RewardWeights {
     }
 }
 
+/// How the tracking term counts a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum TrackingNormalization {
+    /// Every step alike (as released): a 120 r/min cycle, with ten times
+    /// the steps of a 1200 r/min one, weighs ten times as much.
+    #[default]
+    #[serde(rename = "step")]
+    PerStep,
+    /// Every cycle alike: a step's term is scaled by
+    /// [`REFERENCE_CYCLE_PERIOD`] / (its cycle's period), so that a cycle's
+    /// terms sum to its mean squared error times the steps of a 1200 r/min
+    /// cycle, whatever its engine speed.
+    #[serde(rename = "cycle")]
+    PerCycle,
+}
+
+impl TrackingNormalization {
+    pub(super) fn is_per_step(&self) -> bool {
+        *self == Self::PerStep
+    }
+}
+
+/// The cycle period that per-cycle normalization scales to: 0.1 s, a cycle
+/// (720 deg CA) at 1200 r/min, the paper's fast case \[s\].
+pub const REFERENCE_CYCLE_PERIOD: f64 = 0.1;
+
 /// The tracking term of a step: minus the weight times the mean squared lift
-/// error \[mm^2\] over its `ticks` ticks.
-pub(super) fn tracking(weights: &RewardWeights, squared_error_mm: f64, ticks: u32) -> f64 {
-    -weights.tracking * squared_error_mm / f64::from(ticks.max(1))
+/// error \[mm^2\] over its `ticks` ticks, per cycle scaled by
+/// [`REFERENCE_CYCLE_PERIOD`] / `cycle_period` \[s\].
+pub(super) fn tracking(
+    weights: &RewardWeights,
+    normalization: TrackingNormalization,
+    squared_error_mm: f64,
+    ticks: u32,
+    cycle_period: f64,
+) -> f64 {
+    let scale = match normalization {
+        TrackingNormalization::PerStep => 1.0,
+        TrackingNormalization::PerCycle => REFERENCE_CYCLE_PERIOD / cycle_period,
+    };
+    -weights.tracking * scale * squared_error_mm / f64::from(ticks.max(1))
+}
+
+/// The default landing-speed limit of the landing cost: 0.3 m/s \[m/s\].
+/// Electro-hydraulic valve trains are designed to seat at a few tenths of a
+/// m/s (a cam's closing ramp seats at about 0.2-0.5 m/s); above that, seat
+/// wear and noise grow with the impact energy, i.e. with v^2.
+pub const DEFAULT_LANDING_SPEED_LIMIT: f64 = 0.3;
+
+/// The landing cost of one landing at `speed` \[m/s\]: its excess over
+/// `limit`, 0 at or below it \[m/s\].
+pub(super) fn landing_cost(speed: f64, limit: f64) -> f64 {
+    (speed.abs() - limit).max(0.0)
 }
 
 /// The largest magnitude of a reward term that measures a physical state:
@@ -83,12 +133,14 @@ mod tests {
             effort,
             seating,
             failure: 0.0,
+            cost: 0.0,
             terminated: None,
             truncated: false,
             completed_cycle: None,
             lift: 0.0,
             reference: 0.0,
             command: 0.0,
+            spool: 0.0,
         }
     }
 
@@ -109,5 +161,32 @@ mod tests {
         let mut fine = outcome(-2.0, -0.01, -0.3);
         assert_eq!(settle_failure(&mut fine, &weights, false, 9), None);
         assert_eq!(fine, outcome(-2.0, -0.01, -0.3), "a step without failure keeps its reward");
+    }
+
+    #[test]
+    fn per_cycle_tracking_weighs_a_slow_cycle_like_a_fast_one() {
+        let w = RewardWeights::default();
+        let fast = REFERENCE_CYCLE_PERIOD;
+        let slow = 10.0 * fast;
+        // One cycle's worth of steps of 10 ticks at 50 kHz, with 1 mm^2 every tick.
+        let cycle_sum = |period: f64, normalization| {
+            let steps = (period * 50_000.0 / 10.0).round();
+            steps * tracking(&w, normalization, 10.0, 10, period)
+        };
+        let (fast_sum, slow_sum) =
+            (cycle_sum(fast, TrackingNormalization::PerCycle), cycle_sum(slow, TrackingNormalization::PerCycle));
+        assert!((fast_sum - slow_sum).abs() < 1e-9 * fast_sum.abs(), "{fast_sum} {slow_sum}");
+        assert!((fast_sum + 500.0).abs() < 1e-9, "a 1200 r/min cycle keeps its per-step sum: {fast_sum}");
+        let per_step = cycle_sum(slow, TrackingNormalization::PerStep);
+        assert!((per_step - 10.0 * slow_sum).abs() < 1e-9 * per_step.abs(), "per step, the slow cycle weighs 10x");
+    }
+
+    #[test]
+    fn the_landing_cost_is_the_excess_over_the_limit() {
+        assert_eq!(landing_cost(0.25, 0.3), 0.0);
+        assert_eq!(landing_cost(0.3, 0.3), 0.0);
+        assert!((landing_cost(1.0, 0.3) - 0.7).abs() < 1e-15);
+        assert!((landing_cost(-1.0, 0.3) - 0.7).abs() < 1e-15, "speed, not signed velocity");
+        assert_eq!(landing_cost(0.5, 0.0), 0.5);
     }
 }

@@ -39,7 +39,8 @@ use fvvha_plant::physics::params::{FieldInfo, FIELDS, VALVE_PRESETS};
 use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::reference::CycleSpec;
 use fvvha_plant::task::{
-    RewardWeights, Termination, MAX_CYCLES, MAX_DECIMATION, MAX_SCHEDULE_CYCLES, OBS_BOUND, RPM_RANGE,
+    RewardWeights, Termination, TrackingNormalization, MAX_CYCLES, MAX_DECIMATION, MAX_SCHEDULE_CYCLES, OBS_BOUND,
+    RPM_RANGE,
 };
 use fvvha_plant::{
     physics::ode::Method, ActionMode, AnyController, ClosedLoop, ControllerGains, ControllerKind, Error, LiftSchedule,
@@ -236,6 +237,8 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         } else {
             RewardWeights::default()
         },
+        tracking_normalization: r.pick(&[TrackingNormalization::PerStep, TrackingNormalization::PerCycle]),
+        landing_speed_limit: if arbitrary && r.u8() == 0 { -number(r, 0.0, 1.0) } else { number(r, 0.0, 2.0) },
         params,
         max_lift_error_mm: number(r, 0.1, 20.0),
         method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler]),
@@ -272,8 +275,9 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
             }
         };
         Tally::add(&TALLY.task_steps, 1);
-        let terms = [outcome.reward, outcome.tracking, outcome.effort, outcome.seating, outcome.failure];
+        let terms = [outcome.reward, outcome.tracking, outcome.effort, outcome.seating, outcome.failure, outcome.cost];
         check!(terms.iter().all(|&t| (t as f32).is_finite()), "a reward or term non-finite in f32: {outcome:?}");
+        check!(outcome.cost >= 0.0, "a negative landing cost: {outcome:?}");
         check!(
             task.observation().iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND),
             "observation out of bounds: {:?}",

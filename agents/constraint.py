@@ -1,0 +1,122 @@
+"""Landings as a constraint: a Lagrange multiplier on the environments'
+landing cost, adapted during training on top of stable-baselines3.
+
+The environments put a per-step constraint cost in ``info["cost"]``
+(Safety-Gymnasium's convention): the landing speed's excess over
+``landing_speed_limit`` (0.3 m/s by default), in m/s. The constrained problem
+is
+
+    maximize E[return]  subject to  E[cost per engine cycle] <= budget,
+
+and its Lagrangian relaxation trains on ``reward - multiplier * cost`` while
+the multiplier follows the constraint's violation by gradient ascent:
+
+    multiplier <- max(0, multiplier + learning_rate * (cost per cycle - budget))
+
+every ``update_every`` environment steps, with the cost per cycle measured
+over those steps. :class:`CostPenalty` applies the multiplier to the rewards
+the algorithm sees (inside ``VecNormalize``, outside ``VecMonitor``, so the
+recorded episode returns stay the environment's own); :class:`AdaptMultiplier`
+updates it. Off-policy transitions keep the penalty they were collected with:
+the multiplier acts with the lag of the replay buffer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+from .errors import AgentError
+
+
+@dataclass
+class Constraint:
+    """The landing constraint of a configuration (``constraint`` in
+    ``agents/configs.yml``) and the multiplier's state."""
+
+    #: Allowed mean landing cost per engine cycle [m/s of excess over the limit].
+    budget: float = 0.05
+    #: Step size of the multiplier's ascent [reward per (m/s) per (m/s over budget)].
+    learning_rate: float = 500.0
+    #: Environment steps between updates of the multiplier.
+    update_every: int = 10_000
+    #: The multiplier's value [reward per m/s of landing cost]: the initial
+    #: one, then the last one saved (what a resumed run continues from).
+    multiplier: float = 0.0
+
+    @classmethod
+    def from_mapping(cls, table: Any, source: str) -> Constraint:
+        if not isinstance(table, Mapping):
+            raise AgentError(f"{source}: constraint must be a mapping with keys {', '.join(cls.__dataclass_fields__)}")
+        unknown = sorted(set(table) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise AgentError(f"{source}: constraint has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(cls.__dataclass_fields__)}")
+        constraint = cls(**table)
+        constraint.check(source)
+        return constraint
+
+    def check(self, source: str) -> None:
+        for name in ("budget", "learning_rate", "multiplier"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise AgentError(f"{source}: constraint.{name} must be a finite number >= 0, got {value!r}")
+        if isinstance(self.update_every, bool) or not isinstance(self.update_every, int) or self.update_every < 1:
+            raise AgentError(f"{source}: constraint.update_every must be a positive integer, got {self.update_every!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class CostPenalty(VecEnvWrapper):
+    """Rewards minus ``multiplier * info["cost"]`` per copy."""
+
+    def __init__(self, venv: VecEnv, multiplier: float) -> None:
+        super().__init__(venv)
+        self.multiplier = float(multiplier)
+
+    def reset(self) -> Any:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        if self.multiplier:
+            costs = np.array([info.get("cost", 0.0) for info in infos], dtype=rewards.dtype)
+            rewards = rewards - self.multiplier * costs
+        return obs, rewards, dones, infos
+
+
+class AdaptMultiplier(BaseCallback):
+    """Updates `penalty`'s multiplier from the cost per cycle measured in
+    training, and logs both (``constraint/*`` in TensorBoard). `recorded` is
+    the run record's constraint: its ``multiplier`` follows, so that the
+    record saved with a model holds the multiplier to resume with."""
+
+    def __init__(self, penalty: CostPenalty, recorded: dict[str, Any]) -> None:
+        super().__init__()
+        self.penalty, self.recorded = penalty, recorded
+        self.constraint = Constraint(**recorded)
+        self.cost = 0.0
+        self.cycles = 0
+        self.since_update = 0
+
+    def _on_step(self) -> bool:
+        infos = self.locals["infos"]
+        self.cost += sum(float(info.get("cost", 0.0)) for info in infos)
+        self.cycles += sum("cycle" in info for info in infos)
+        self.since_update += len(infos)
+        if self.since_update >= self.constraint.update_every and self.cycles > 0:
+            per_cycle = self.cost / self.cycles
+            c = self.constraint
+            c.multiplier = max(0.0, c.multiplier + c.learning_rate * (per_cycle - c.budget))
+            self.penalty.multiplier = self.recorded["multiplier"] = c.multiplier
+            self.logger.record("constraint/cost_per_cycle", per_cycle)
+            self.logger.record("constraint/multiplier", c.multiplier)
+            self.cost, self.cycles, self.since_update = 0.0, 0, 0
+        return True
