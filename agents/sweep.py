@@ -2,7 +2,7 @@
 ``sweep`` extra).
 
     python -m agents.sweep --configs residual gains residual-ilc --seeds 0 1 2 \\
-        --timesteps 200000 --output agents/results/v1
+        --output agents/results/v2
 
 Every trial calls :func:`agents.train.train` on ``<output>/<config>/seed<N>``
 (``agents.train --config <config> --seed <N>``), so the run folders are those

@@ -84,9 +84,12 @@ def test_a_saved_agent_reloads_and_gives_the_same_actions(tmp_path: Path) -> Non
     normalization = outcome.model.get_vec_normalize_env()
     assert normalization is not None
     expected, _ = outcome.model.predict(normalization.normalize_obs(obs), deterministic=True)
-    loaded = load(tmp_path / "run")
+    loaded = load(tmp_path / "run" / "model.zip")
     np.testing.assert_array_equal(loaded.predict(obs), expected)
     assert not np.all(expected == 0)
+    # The run folder ships the model its validation selected.
+    selected = load(tmp_path / "run" / "best" / "model.zip")
+    np.testing.assert_array_equal(load(tmp_path / "run").predict(obs), selected.predict(obs))
 
 
 def test_resume_continues_the_step_count_and_the_replay_buffer(tmp_path: Path) -> None:
@@ -238,7 +241,7 @@ def test_verdicts_name_where_a_configuration_is_worse_and_show_ratios() -> None:
     assert "lands harder than BIF on `randomized-plants` (0.26 vs 0.20 m/s)" in line and "%" not in line
     assert "not distinguishable on `random`" in line and "lands harder than BIF on `random` (2.50 vs 0.00 m/s)" in line
     assert "fails more often than BIF on `randomized-plants` (failure rate 0.20 vs 0.10)" in line
-@pytest.mark.parametrize("version", ["v0", "v1"])
+@pytest.mark.parametrize("version", ["v0", "v1", "v2"])
 def test_held_out_plants_reach_beyond_the_training_ranges_of_their_version(version: str) -> None:
     env_id = f"fvvha_gym/ValveLiftRandomized-{version}"
     training = gym.spec(env_id).kwargs["randomize"]
@@ -250,27 +253,55 @@ def test_held_out_plants_reach_beyond_the_training_ranges_of_their_version(versi
         assert (1 - held_low) == pytest.approx(1.5 * (1 - low))
 
 
+V2_CONFIGS = ("residual", "gains", "residual-ilc")
+
+
 def test_the_shipped_report_has_its_keys_and_every_set() -> None:
     rows = json.loads((ROOT / "agents" / "results" / "report.json").read_text())
     assert all(list(r) == list(report.ROW_KEYS) for r in rows)
     by_env: dict[str, set[str]] = {}
     for r in rows:
         by_env.setdefault(r["env_id"].rpartition("-")[2], set()).add(r["controller"])
-    assert {"bif", "nobif", "pid", "bif+ilc", "residual", "gains", "residual-ilc"} <= by_env["v1"]
+    assert {"bif", "nobif", "pid", "bif+ilc", *V2_CONFIGS, "residual-scale2"} <= by_env["v2"]
+    assert {"bif", "bif+ilc", "residual-v1", "gains-v1", "residual-ilc-v1"} <= by_env["v1"]
     assert {"bif", "residual-v0", "gains-v0"} <= by_env["v0"]
     pairs = {(r["controller"], r["env_id"]) for r in rows}
     assert {(c, e, s) for c, e in pairs for s in evaluation.EVALUATION_SETS} == {(r["controller"], r["env_id"], r["evaluation_set"]) for r in rows}
-    assert all(r["seeds"] >= 3 for r in rows if r["controller"] in ("residual", "gains", "residual-ilc"))
+    assert all(r["seeds"] >= 3 for r in rows if r["controller"] in V2_CONFIGS)
     seeds = json.loads((ROOT / "agents" / "results" / "report_seeds.json").read_text())
-    assert {(r["controller"], r["seed"]) for r in seeds} >= {(c, s) for c in ("residual", "gains", "residual-ilc") for s in (0, 1, 2)}
+    assert {(r["controller"], r["seed"]) for r in seeds} >= {(c, s) for c in V2_CONFIGS for s in (0, 1, 2)}
 
 
-@pytest.mark.parametrize("name", ["residual", "gains", "v1/residual/seed0", "v1/gains/seed1", "v1/residual-ilc/seed2"])
+@pytest.mark.parametrize("name", ["residual", "gains", "v2/residual/seed0", "v2/gains/seed1", "v2/residual-ilc/seed2", "v2-scale/residual-scale2/seed0", "v1/residual-v1/seed0", "v1/gains-v1/seed1"])
 def test_the_shipped_agents_load_and_act(name: str) -> None:
     agent = load(ROOT / "agents" / "results" / name)
     obs = np.zeros((3, agent.model.observation_space.shape[0]), dtype=np.float32)
     actions = agent.predict(obs)
     assert actions.shape == (3, agent.model.action_space.shape[0]) and np.all(np.abs(actions) <= 1)
+
+
+@pytest.mark.parametrize("run", [f"v2/{c}/seed{s}" for c in V2_CONFIGS for s in (0, 1, 2)] + ["v2-scale/residual-scale2/seed0"])
+def test_each_shipped_v2_run_ships_its_validated_model_and_exports_that_one(run: str) -> None:
+    from fvvha_gym import NativePolicy
+
+    from agents.validation import shipped_model
+
+    folder = ROOT / "agents" / "results" / run
+    record = json.loads((folder / "run.json").read_text())
+    assert record["status"] == "finished" and record["seed_streams"] and record["constraint"] is not None
+    assert record["wall_seconds"] <= 30 * 60
+    selection = json.loads((folder / "best" / "selection.json").read_text())
+    rounds = json.loads((folder / "best" / "validation.json").read_text())["rounds"]
+    assert selection["num_timesteps"] in [r["num_timesteps"] for r in rounds]
+    admissible = [r for r in rounds if r["admissible"]]
+    if admissible:
+        best = min(admissible, key=lambda r: (r["failures"], r["rms_error_mm"]))
+        assert selection["admissible"] and selection["num_timesteps"] == best["num_timesteps"]
+    selected = load(shipped_model(folder))
+    assert shipped_model(folder) == folder / "best" / "model.zip"
+    obs = np.random.default_rng(1).normal(size=(16, selected.model.observation_space.shape[0])).astype(np.float32)
+    native = NativePolicy(folder / "policy.safetensors")
+    np.testing.assert_allclose(native.predict(obs), selected.predict(obs), atol=1e-5)
 
 
 def test_the_agents_code_type_checks() -> None:

@@ -24,6 +24,7 @@ from agents.config import RunRecord, make_env
 from agents.errors import AgentError
 from agents.evaluation import Controller, Group, run_group
 from agents.export import network_of, write_onnx, write_policy
+from agents.validation import shipped_model
 from fvvha_gym import NativePolicy
 from fvvha_gym.agents import Agent, load
 from fvvha_gym.policy import training_kwargs
@@ -34,7 +35,8 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "agents" / "results"
 #: Every shipped run folder (one with a model), as a path below RESULTS.
-SHIPPED = sorted(str(model.parent.relative_to(RESULTS)) for model in RESULTS.rglob("model.zip"))
+#: Every shipped run folder (its run.json); a run ships its model selected on validation where it has one.
+SHIPPED = sorted(str(record.parent.relative_to(RESULTS)) for record in RESULTS.rglob("run.json"))
 #: Agreement required of every action entry.
 TOLERANCE = 1e-5
 #: Observations per agent: 8 copies for 1250 steps.
@@ -56,7 +58,7 @@ def rollout_observations(agent: Agent, seed: int) -> np.ndarray:
 @pytest.fixture(scope="module")
 def shipped() -> dict[str, tuple[Agent, np.ndarray]]:
     torch.set_num_threads(1)
-    agents = {name: load(RESULTS / name) for name in SHIPPED}
+    agents = {name: load(shipped_model(RESULTS / name)) for name in SHIPPED}
     return {name: (agent, rollout_observations(agent, seed=7)) for name, agent in agents.items()}
 
 

@@ -2,8 +2,11 @@
 
 A run folder is what ``python -m agents.train`` writes and what
 ``agents/results/<name>/`` ships: ``model.zip`` (the stable-baselines3
-model), ``vecnormalize.pkl`` (its observation-normalization statistics) and
-``run.json`` (algorithm, environment id and arguments)::
+model at the end of training), ``vecnormalize.pkl`` (its
+observation-normalization statistics), ``run.json`` (algorithm, environment
+id and arguments) and, where training selected a checkpoint on its
+validation set, ``best/`` (that model, its statistics and
+``selection.json``): the model the folder ships::
 
     from fvvha_gym.agents import load
 
@@ -133,11 +136,25 @@ def _trained_without_normalization(record: Mapping[str, Any]) -> bool:
     return record["hyperparams"].get("normalize", False) is False
 
 
+#: The folder of the model a run selected on validation, and its record.
+SELECTED_FOLDER = "best"
+SELECTION_FILE = "selection.json"
+
+
+def shipped_model_file(folder: Path) -> Path:
+    """The model a run folder ships: the one selected on validation
+    (``best/model.zip``, with ``best/selection.json``) where training made a
+    selection, else ``model.zip``."""
+    selected = folder / SELECTED_FOLDER
+    return selected / MODEL_FILE if (selected / SELECTION_FILE).is_file() else folder / MODEL_FILE
+
+
 def load(path: str | PathLike[str]) -> Agent:
-    """The agent of a run folder (its ``model.zip``) or of a model file (a
-    checkpoint ``<prefix>_<steps>_steps.zip`` of its ``checkpoints/``
-    folder): the model, the normalization statistics saved with it and the
-    recorded environment.
+    """The agent of a run folder (the model it ships, :func:`shipped_model_file`)
+    or of a model file (``model.zip``, ``best/model.zip`` or a checkpoint
+    ``<prefix>_<steps>_steps.zip`` of its ``checkpoints/`` folder): the
+    model, the normalization statistics saved with it and the recorded
+    environment.
 
     Raises :class:`RunFolderError` when the path, ``run.json`` or the model
     is missing, or when the statistics are missing for a run trained with
@@ -146,10 +163,10 @@ def load(path: str | PathLike[str]) -> Agent:
     """
     path = Path(path)
     if path.is_dir():
-        folder, model_file = path, path / MODEL_FILE
+        folder, model_file = path, shipped_model_file(path)
         record = _read_record(folder)
         if not model_file.is_file():
-            raise RunFolderError(f"{folder}: no {MODEL_FILE}")
+            raise RunFolderError(f"{folder}: no {model_file.relative_to(folder)}")
     elif path.suffix == ".zip":
         if not path.is_file():
             raise RunFolderError(f"{path}: no such model file")
@@ -181,4 +198,17 @@ def load(path: str | PathLike[str]) -> Agent:
     return replace(agent, normalization=normalization)
 
 
-__all__ = ["MODEL_FILE", "NORMALIZATION_FILE", "REPLAY_BUFFER_FILE", "RUN_FILE", "Agent", "RunFolderError", "companion", "load", "run_folder_of"]
+__all__ = [
+    "MODEL_FILE",
+    "NORMALIZATION_FILE",
+    "REPLAY_BUFFER_FILE",
+    "RUN_FILE",
+    "SELECTED_FOLDER",
+    "SELECTION_FILE",
+    "Agent",
+    "RunFolderError",
+    "companion",
+    "load",
+    "run_folder_of",
+    "shipped_model_file",
+]
