@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE
+from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, SELECTED_FOLDER, SELECTION_FILE, shipped_model_file
 from fvvha_gym.policy import EPISODE_KEYS, training_kwargs
 
 from .config import model_path_of
@@ -32,9 +32,7 @@ from .evaluation import STEADY_CYCLES, Controller, Group, run_group
 
 #: Bound on the mean hardest landing of an admissible checkpoint [m/s].
 DEFAULT_LANDING_BOUND = 0.5
-#: The selected model's folder in a run folder, and its record.
-SELECTED_FOLDER = "best"
-SELECTION_FILE = "selection.json"
+#: Every validation round of a run, beside its selection.
 HISTORY_FILE = "validation.json"
 
 
@@ -132,10 +130,7 @@ class SelectOnValidation(BaseCallback):
 
 
 def shipped_model(path: Path) -> Path:
-    """The model a run folder ships: the validation's selection (``best/``)
-    where the run made one, else its final ``model.zip``; a model file is
-    itself (:func:`agents.config.model_path_of`)."""
+    """The model file a run folder ships (:func:`fvvha_gym.agents.shipped_model_file`);
+    a model file is itself; either must exist."""
     path = Path(path)
-    if path.is_dir() and (path / SELECTED_FOLDER / SELECTION_FILE).is_file():
-        return path / SELECTED_FOLDER / MODEL_FILE
-    return model_path_of(path)
+    return model_path_of(shipped_model_file(path) if path.is_dir() else path)
