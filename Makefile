@@ -7,18 +7,17 @@ PY := $(VENV)/bin/python
 .PHONY: setup develop run demo report sweep test test-quick test-rust test-python fuzz bench bench-python lint tables
 
 # The main job: a short training of a residual agent on -v2 and the report of
-# its measured change (and the shipped -v2 residual agent's) against BIF and
-# BIF+ILC on -v2, tracking and seating. About 9 min from a fresh clone (6 of
-# them the set-up), 3 min after.
+# its measured change against BIF and BIF+ILC on -v2, tracking and seating.
+# About 9.5 min from a fresh clone (6 of them the set-up), 3.5 min after.
 DEMO ?= runs/demo
 demo:
 	@echo "== demo 1/3: set-up (about 6 min from a fresh clone, under a minute once done)"
 	@$(MAKE) --no-print-directory develop
-	@echo "== demo 2/3: training the -v2 residual configuration for 50 000 steps (about 1.5 min)"
+	@echo "== demo 2/3: training the -v2 residual configuration for 40 000 steps (about 1.5 min)"
 	rm -rf $(DEMO)
-	$(PY) -m agents.train --config residual --timesteps 50000 --eval-freq 25000 --checkpoint-freq 25000 --seed 0 --output $(DEMO)/residual
+	$(PY) -m agents.train --config residual --timesteps 40000 --eval-freq 20000 --checkpoint-freq 20000 --seed 0 --output $(DEMO)/residual
 	@echo "== demo 3/3: learned versus BIF and BIF+ILC on the same -v2 episodes (about 1.5 min)"
-	$(PY) -m agents.evaluate --agent demo-residual=$(DEMO)/residual --agent residual=agents/results/v2/residual/seed0 \
+	$(PY) -m agents.evaluate --agent demo-residual=$(DEMO)/residual \
 		--controllers bif bif+ilc --sets paper randomized-plants mismatch --episodes 8 --paper-seeds 1 --output $(DEMO)/report
 	@echo "== demo done: the report is $(DEMO)/report/report.md"
 
