@@ -174,9 +174,10 @@ def test_a_configuration_folder_is_evaluated_over_its_seeds_against_both_baselin
     text = (out / "report.md").read_text()
     assert "| cfg | 2 |" in text and "`random` vs BIF+ILC" in text and "- **cfg**: " in text
     before = (out / "report.json").read_text()
-    (config / "seed1" / "model.zip").unlink()
+    # The run ships the model its validation selected; without it, the run is refused by name.
+    (config / "seed1" / "best" / "model.zip").unlink()
     missing = command("evaluate", *args, check=False)
-    assert missing.returncode == 2 and "seed1/model.zip: no such model file" in missing.stderr
+    assert missing.returncode == 2 and "seed1/best/model.zip: no such model file" in missing.stderr
     assert (out / "report.json").read_text() == before
 
 
