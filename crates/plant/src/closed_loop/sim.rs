@@ -76,6 +76,51 @@ pub struct TickReport {
     pub completed_cycle: Option<CycleMetrics>,
 }
 
+/// What a tick's start decided: the readings and the commands.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct TickStart {
+    readings: Readings,
+    baseline: f64,
+    command: f64,
+}
+
+/// What a tick's substeps share: the held-valve weights and the hardest landing so far.
+#[derive(Default)]
+pub(crate) struct TickProgress {
+    held: HeldSubsteps,
+    landing: Option<f64>,
+}
+
+impl TickProgress {
+    fn land(&mut self, speed: f64) {
+        self.landing = Some(self.landing.map_or(speed, |w| w.max(speed)));
+    }
+}
+
+/// A substep after [`ClosedLoop::prepare_substep`].
+pub(crate) enum Substep {
+    /// Taken (the valve stayed on its seat): the state at its end.
+    Done(PlantState),
+    /// The full plant still to integrate over these pieces.
+    Integrate(Pieces),
+}
+
+/// The spool's samples over a substep and the smooth pieces between its kinks.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Pieces {
+    pub(crate) spool: [f64; 3],
+    bounds: [f64; MAX_PIECE_BOUNDS],
+    count: usize,
+}
+
+impl Pieces {
+    /// Whether the substep is one smooth piece (no spool stop or dead-band
+    /// edge inside it).
+    pub(crate) fn is_whole(&self) -> bool {
+        self.count == 2
+    }
+}
+
 /// The closed-loop simulation, generic over the controller: the shipped
 /// ones ([`AnyController`], the default) or any type implementing
 /// [`Controller`].
@@ -164,6 +209,19 @@ impl<C: Controller> ClosedLoop<C> {
     /// One control tick with `residual` added to the baseline command. After
     /// a numerical failure every further tick returns the same error.
     pub fn tick(&mut self, residual: f64) -> Result<TickReport> {
+        let (start, mut progress) = self.begin_tick(residual)?;
+        for _ in 0..self.config.substeps {
+            let after = match self.prepare_substep(&mut progress) {
+                Substep::Done(after) => after,
+                Substep::Integrate(pieces) => self.integrate_pieces(&pieces, &mut progress),
+            };
+            self.complete_substep(after, &mut progress);
+        }
+        self.finish_tick(start, &progress)
+    }
+
+    /// The tick's start: the readings, the controller's command and the valve's.
+    pub(crate) fn begin_tick(&mut self, residual: f64) -> Result<(TickStart, TickProgress)> {
         if let Some((tick, time, state)) = &self.failure {
             return Err(Error::NumericalFailure { tick: *tick, time: *time, state: state.clone() });
         }
@@ -173,51 +231,88 @@ impl<C: Controller> ClosedLoop<C> {
         let baseline = self.controller.command(t, &readings, &self.schedule);
         let command = (baseline + residual).clamp(-self.model.params().spool_limit, self.model.params().spool_limit);
         if !command.is_finite() {
-            return self
-                .fail(format!("controller returned a non-finite command {baseline} from readings {readings:?}"));
+            let state = format!("controller returned a non-finite command {baseline} from readings {readings:?}");
+            self.failure = Some((self.tick, self.time(), state.clone()));
+            return Err(Error::NumericalFailure { tick: self.tick, time: self.time(), state });
         }
         self.controller.applied(command);
         self.valve.push_command(command);
+        Ok((TickStart { readings, baseline, command }, TickProgress::default()))
+    }
 
-        let h = self.dt / self.config.substeps as f64;
-        let mut landing: Option<f64> = None;
-        let mut held_substeps = HeldSubsteps::default();
-        for _ in 0..self.config.substeps {
-            let spool = self.valve.advance_substep();
-            let ode = PlantOverSubstep::new(&self.model, 0.0, h, spool);
-            let before = self.state;
-            let mut bounds = [0.0; MAX_PIECE_BOUNDS];
-            let pieces = ode.smooth_pieces(&mut bounds);
-            let method = self.config.method;
-            let held = if self.config.held_shortcut {
-                ode.held_on_seat(&before, &bounds[..pieces], h, method, &mut held_substeps)
-            } else {
-                None
-            };
-            let mut after = held.unwrap_or_else(|| {
-                let mut x = before.to_array();
-                for w in bounds[..pieces].windows(2) {
-                    let (t0, dt) = (w[0] * h, (w[1] - w[0]) * h);
-                    let next = method.step(&ode, t0, &x, dt);
-                    x = if method == Method::Ros2 && x[0] > 0.0 && next[0] < 0.0 {
-                        let (x_end, v) = step_through_seat(&ode, method, t0, &x, dt, &next);
-                        landing = Some(landing.map_or(v, |w: f64| w.max(v)));
-                        x_end
-                    } else {
-                        next
-                    };
-                }
-                PlantState::from_array(&x)
-            });
-            if let Some(v) = project_onto_stops(&before, &mut after, self.model.params()) {
-                landing = Some(landing.map_or(v, |w| w.max(v)));
+    /// The substep's length \[s\].
+    pub(crate) fn substep_length(&self) -> f64 {
+        self.dt / self.config.substeps as f64
+    }
+
+    /// Moves the valve over the next substep and takes the substep if the
+    /// held-valve shortcut applies; otherwise says what to integrate.
+    pub(crate) fn prepare_substep(&mut self, progress: &mut TickProgress) -> Substep {
+        let h = self.substep_length();
+        let spool = self.valve.advance_substep();
+        let ode = PlantOverSubstep::new(&self.model, 0.0, h, spool);
+        let mut bounds = [0.0; MAX_PIECE_BOUNDS];
+        let count = ode.smooth_pieces(&mut bounds);
+        if self.config.held_shortcut {
+            let held = ode.held_on_seat(&self.state, &bounds[..count], h, self.config.method, &mut progress.held);
+            if let Some(after) = held {
+                return Substep::Done(after);
             }
-            self.state = after;
         }
+        Substep::Integrate(Pieces { spool, bounds, count })
+    }
+
+    /// The full plant over the substep's smooth pieces, by the loop's method.
+    pub(crate) fn integrate_pieces(&self, pieces: &Pieces, progress: &mut TickProgress) -> PlantState {
+        let h = self.substep_length();
+        let method = self.config.method;
+        let ode = PlantOverSubstep::new(&self.model, 0.0, h, pieces.spool);
+        let mut x = self.state.to_array();
+        for w in pieces.bounds[..pieces.count].windows(2) {
+            let (t0, dt) = (w[0] * h, (w[1] - w[0]) * h);
+            let next = method.step(&ode, t0, &x, dt);
+            x = self.settle_piece(&ode, t0, &x, dt, next, progress);
+        }
+        PlantState::from_array(&x)
+    }
+
+    /// A piece's end as the method gave it, unless the Rosenbrock method
+    /// stepped through the seat: then its contact is located
+    /// ([`step_through_seat`]) and the landing recorded.
+    pub(crate) fn settle_piece(
+        &self,
+        ode: &PlantOverSubstep<'_>,
+        t0: f64,
+        x: &[f64; STATE_DIM],
+        dt: f64,
+        next: [f64; STATE_DIM],
+        progress: &mut TickProgress,
+    ) -> [f64; STATE_DIM] {
+        let method = self.config.method;
+        if method == Method::Ros2 && x[0] > 0.0 && next[0] < 0.0 {
+            let (x_end, v) = step_through_seat(ode, method, t0, x, dt, &next);
+            progress.land(v);
+            x_end
+        } else {
+            next
+        }
+    }
+
+    /// The substep's end state, put back on the stops.
+    pub(crate) fn complete_substep(&mut self, mut after: PlantState, progress: &mut TickProgress) {
+        if let Some(v) = project_onto_stops(&self.state, &mut after, self.model.params()) {
+            progress.land(v);
+        }
+        self.state = after;
+    }
+
+    /// The tick's end: the failure check, the clock, the cycle's metrics.
+    pub(crate) fn finish_tick(&mut self, start: TickStart, progress: &TickProgress) -> Result<TickReport> {
         if !self.state.is_finite() {
             return self.fail(format!("non-finite plant state {:?}", self.state));
         }
-
+        let TickStart { readings, baseline, command } = start;
+        let landing = progress.landing;
         self.tick += 1;
         let t_end = self.time();
         let cycle = self.schedule.cycle_at(t_end);
@@ -342,7 +437,7 @@ impl Trajectory {
 /// the seat instead is first order in h, which the second-order Rosenbrock
 /// method cannot afford on P_C at 2-3 substeps. Returns the state at the
 /// step's end and the landing speed \[m/s, positive\].
-fn step_through_seat<S: OdeSystem<STATE_DIM>>(
+pub(crate) fn step_through_seat<S: OdeSystem<STATE_DIM>>(
     ode: &S,
     method: Method,
     t0: f64,

@@ -7,19 +7,24 @@
 //! x_s'' = w_n^2 (u_d - x_s) - 2 zeta w_n x_s'), which is what the phase-delay
 //! and integral-flow compensations exist for.
 
+use crate::physics::lanes::Lane;
 use crate::physics::params::Params;
 
 /// Dead band of eq. (13), read as its physical meaning (docs/physics.md): opening 0 for
 /// b- < x_s < b+, x_s - b+ above, x_s - b- below.
 #[inline]
 pub fn dead_band(spool: f64, p: &Params) -> f64 {
-    if spool >= p.dead_band_pos {
-        spool - p.dead_band_pos
-    } else if spool <= p.dead_band_neg {
-        spool - p.dead_band_neg
-    } else {
-        0.0
-    }
+    dead_band_lanes(spool, p.dead_band_pos, p.dead_band_neg)
+}
+
+/// [`dead_band`] on one copy or on lanes, given the band's edges.
+#[inline(always)]
+pub(crate) fn dead_band_lanes<L: Lane>(spool: L, positive_edge: L, negative_edge: L) -> L {
+    L::select(
+        spool.ge(positive_edge),
+        spool - positive_edge,
+        L::select(spool.le(negative_edge), spool - negative_edge, L::splat(0.0)),
+    )
 }
 
 /// The largest positive and negative openings the spool stops allow.

@@ -14,35 +14,38 @@ use crate::physics::params::Params;
 /// Number of plant state variables.
 pub const STATE_DIM: usize = 6;
 
-/// Plant state (eq. 21), SI units.
+/// Plant state (eq. 21), SI units: of one plant, or of several, one per
+/// lane of `L` (the batched step).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PlantState {
+pub struct PlantState<L = f64> {
     /// Engine-valve lift y = x_1 \[m\], 0 on the seat.
-    pub lift: f64,
+    pub lift: L,
     /// Engine-valve velocity x_2 \[m/s\], positive opening.
-    pub velocity: f64,
+    pub velocity: L,
     /// Chamber B pressure x_3 \[Pa\], absolute.
-    pub p_b: f64,
+    pub p_b: L,
     /// Chamber C pressure x_4 \[Pa\], absolute.
-    pub p_c: f64,
+    pub p_c: L,
     /// Chamber D pressure x_5 \[Pa\], absolute.
-    pub p_d: f64,
+    pub p_d: L,
     /// LuGre bristle deflection x_6 = z \[m\].
-    pub bristle: f64,
+    pub bristle: L,
+}
+
+impl<L: Copy> PlantState<L> {
+    pub fn to_array(&self) -> [L; STATE_DIM] {
+        [self.lift, self.velocity, self.p_b, self.p_c, self.p_d, self.bristle]
+    }
+
+    pub fn from_array(x: &[L; STATE_DIM]) -> Self {
+        Self { lift: x[0], velocity: x[1], p_b: x[2], p_c: x[3], p_d: x[4], bristle: x[5] }
+    }
 }
 
 impl PlantState {
     /// At rest on the seat with every chamber at the low pressure P_l.
     pub fn at_rest(p: &Params) -> Self {
         Self { lift: 0.0, velocity: 0.0, p_b: p.p_l, p_c: p.p_l, p_d: p.p_l, bristle: 0.0 }
-    }
-
-    pub fn to_array(&self) -> [f64; STATE_DIM] {
-        [self.lift, self.velocity, self.p_b, self.p_c, self.p_d, self.bristle]
-    }
-
-    pub fn from_array(x: &[f64; STATE_DIM]) -> Self {
-        Self { lift: x[0], velocity: x[1], p_b: x[2], p_c: x[3], p_d: x[4], bristle: x[5] }
     }
 
     pub fn is_finite(&self) -> bool {
@@ -109,23 +112,13 @@ impl Model {
     /// could match the value but not the slope).
     #[inline]
     pub fn orifice(&self, dp: f64) -> f64 {
-        let s = dp * self.inv_laminar_dp;
-        if s.abs() >= 1.0 {
-            (self.two_over_rho * dp.abs()).sqrt().copysign(dp)
-        } else {
-            self.laminar_root * 0.25 * s * (5.0 - s * s)
-        }
+        equations::orifice(self, dp)
     }
 
     /// d orifice(dP) / d dP \[m/s per Pa\].
     #[inline]
     pub fn orifice_slope(&self, dp: f64) -> f64 {
-        let s = dp * self.inv_laminar_dp;
-        if s.abs() >= 1.0 {
-            0.5 * self.two_over_rho / (self.two_over_rho * dp.abs()).sqrt()
-        } else {
-            self.laminar_root * 0.25 * (5.0 - 3.0 * s * s) * self.inv_laminar_dp
-        }
+        equations::orifice_slope(self, dp)
     }
 
     /// The stiff decay rates of chambers B and D, d(dP/dt)/dP through their
@@ -133,7 +126,7 @@ impl Model {
     /// the laminar region, far faster than anything else in the plant.
     #[inline]
     pub fn port_rates(&self, s: &PlantState) -> (f64, f64) {
-        (self.chamber_b_rate(s.p_b, s.p_c, 0.0).1, self.chamber_d_rate(s.p_d, s.p_c, 0.0).1)
+        equations::port_rates(self, s)
     }
 
     /// Flow through a fully open orifice per unit opening, C_dC omega sqrt(2/rho dP), with the
@@ -150,66 +143,37 @@ impl Model {
     /// reverses, which eq. (6) as printed leaves undefined.
     #[inline]
     pub fn valve_flow(&self, x_v: f64, p_c: f64) -> f64 {
-        self.valve_gain * x_v * self.orifice(self.valve_drop(x_v, p_c))
-    }
-
-    /// The pressure drop across the open valve: P_h - P_C towards the supply
-    /// (x_v >= 0), P_C - P_l towards the drain \[Pa\].
-    #[inline]
-    fn valve_drop(&self, x_v: f64, p_c: f64) -> f64 {
-        let p = &self.params;
-        if x_v >= 0.0 {
-            p.p_h - p_c
-        } else {
-            p_c - p.p_l
-        }
+        equations::valve_flow(self, x_v, p_c)
     }
 
     /// Spring force, eq. (17) \[N\]: beta_1 (y + x_0)^2 + beta_2 (y + x_0) + beta_3.
     #[inline]
     pub fn spring_force(&self, lift: f64) -> f64 {
-        let p = &self.params;
-        let compression = lift + p.spring_precompression;
-        (p.spring_beta1 * compression + p.spring_beta2) * compression + p.spring_beta3
+        equations::spring_force(self, lift)
     }
 
     /// d F_s / d y \[N/m\].
     #[inline]
     pub fn spring_stiffness(&self, lift: f64) -> f64 {
-        let p = &self.params;
-        2.0 * p.spring_beta1 * (lift + p.spring_precompression) + p.spring_beta2
+        equations::spring_stiffness(self, lift)
     }
 
     /// LuGre steady-state function g(v) = alpha_0 + alpha_1 exp(-(v/v_s)^2) of eq. (22) \[m\].
     #[inline]
     pub fn bristle_limit(&self, velocity: f64) -> f64 {
-        let r = velocity * self.inv_stribeck_velocity;
-        let r2 = r * r;
-        if r2 > self.stribeck_cutoff {
-            // The Stribeck term no longer changes the sum in double precision.
-            return self.params.alpha0;
-        }
-        self.params.alpha0 + self.params.alpha1 * crate::physics::math::exp(-r2)
+        equations::bristle_limit(self, velocity)
     }
 
     /// Bristle rate dz/dt = v - |v| z / g(v), eq. (22) \[m/s\].
     #[inline]
     pub fn bristle_rate(&self, velocity: f64, bristle: f64) -> f64 {
-        if velocity == 0.0 {
-            return 0.0;
-        }
-        velocity - velocity.abs() / self.bristle_limit(velocity) * bristle
+        equations::bristle_rate(self, velocity, bristle)
     }
 
     /// Direction and seal deformation coefficients mu_d(v) delta(y), eqs. (15)-(16).
     #[inline]
     pub fn friction_coefficient(&self, lift: f64, velocity: f64) -> f64 {
-        let p = &self.params;
-        let mu = if velocity >= 0.0 { p.mu_d_pos } else { p.mu_d_neg };
-        if lift == 0.0 {
-            return mu; // seated: delta = e^0, skip the call
-        }
-        mu * crate::physics::math::exp(lift * self.inv_four_x_max)
+        equations::friction_coefficient(self, lift, velocity)
     }
 
     /// d delta / d y divided by delta, eq. (16) \[1/m\].
@@ -221,30 +185,27 @@ impl Model {
     /// F_f = mu_d(v) delta(y) (sigma_0 z + sigma_1 dz/dt + sigma_2 v).
     #[inline]
     pub fn friction_force(&self, lift: f64, velocity: f64, bristle: f64, bristle_rate: f64) -> f64 {
-        let p = &self.params;
-        self.friction_coefficient(lift, velocity) * (p.sigma0 * bristle + p.sigma1 * bristle_rate + p.sigma2 * velocity)
+        equations::friction_force(self, lift, velocity, bristle, bristle_rate)
     }
 
     /// Forces other than the chamber-C pressure force, eq. (1) without d \[N\]:
     /// P_B A_B - P_D A_D + m g - F_f - F_s.
     #[inline]
     pub fn other_forces(&self, lift: f64, p_b: f64, p_d: f64, friction: f64) -> f64 {
-        let p = &self.params;
-        p_b * p.a_b - p_d * p.a_d + p.m * p.gravity - friction - self.spring_force(lift)
+        equations::other_forces(self, lift, p_b, p_d, friction)
     }
 
     /// Net force on the moving parts without the seat reaction, eq. (1) without d \[N\].
     #[inline]
     pub fn net_force(&self, s: &PlantState, friction: f64) -> f64 {
-        self.other_forces(s.lift, s.p_b, s.p_d, friction) + s.p_c * self.params.a_c
+        equations::net_force(self, s, friction)
     }
 
     /// The seat (lift 0) and the stroke end hold the valve while the net force
     /// pushes it into them; otherwise it moves freely.
     #[inline]
     pub fn held_by_stop(&self, s: &PlantState, force: f64) -> bool {
-        (s.lift <= 0.0 && s.velocity <= 0.0 && force <= 0.0)
-            || (s.lift >= self.params.stroke_end && s.velocity >= 0.0 && force >= 0.0)
+        equations::held_by_stop(self, s, force)
     }
 
     /// Pressure rates of chambers B, C, D, eqs. (2)-(9), for the lift rate
@@ -252,36 +213,20 @@ impl Model {
     /// (paper, after eq. 4).
     #[inline(always)]
     pub fn pressure_rates(&self, s: &PlantState, lift_rate: f64, x_v: f64) -> [f64; 3] {
-        let p = &self.params;
-        let q_cb = p.c_lb * (s.p_c - s.p_b);
-        let q_cd = p.c_ld * (s.p_c - s.p_d);
-        let q_c = self.valve_flow(x_v, s.p_c);
-        [
-            self.chamber_b_rate(s.p_b, s.p_c, lift_rate).0,
-            self.beta_over_v_c * (q_c - q_cb - q_cd - p.a_c * lift_rate),
-            self.chamber_d_rate(s.p_d, s.p_c, lift_rate).0,
-        ]
+        equations::pressure_rates(self, s, lift_rate, x_v)
     }
 
     /// Chamber B alone, eqs. (2), (5), (8): dP_B/dt through its port to P_l
     /// and the leakage from C, and its slope d(dP_B/dt)/dP_B \[Pa/s, 1/s\].
     #[inline(always)]
     pub fn chamber_b_rate(&self, p_b: f64, p_c: f64, lift_rate: f64) -> (f64, f64) {
-        let p = &self.params;
-        let q_b = self.port_b * self.orifice(p.p_l - p_b);
-        let q_cb = p.c_lb * (p_c - p_b);
-        let slope = -self.beta_over_v_b * (self.port_b * self.orifice_slope(p.p_l - p_b) + p.c_lb);
-        (self.beta_over_v_b * (q_b + q_cb - p.a_b * lift_rate), slope)
+        equations::chamber_b_rate(self, p_b, p_c, lift_rate)
     }
 
     /// Chamber D alone, eqs. (4), (7), (9), as [`Self::chamber_b_rate`].
     #[inline(always)]
     pub fn chamber_d_rate(&self, p_d: f64, p_c: f64, lift_rate: f64) -> (f64, f64) {
-        let p = &self.params;
-        let q_d = self.port_d * self.orifice(p.p_l - p_d);
-        let q_cd = p.c_ld * (p_c - p_d);
-        let slope = -self.beta_over_v_d * (self.port_d * self.orifice_slope(p.p_l - p_d) + p.c_ld);
-        (self.beta_over_v_d * (q_d + q_cd + p.a_d * lift_rate), slope)
+        equations::chamber_d_rate(self, p_d, p_c, lift_rate)
     }
 
     /// Acceleration of the moving parts for a net force, 0 while a stop holds them \[m/s^2\].
@@ -298,15 +243,13 @@ impl Model {
     /// (3), (6), (8)-(9), at the real opening `x_v` \[1/s\].
     #[inline]
     fn chamber_c_slope(&self, p_c: f64, x_v: f64) -> f64 {
-        let p = &self.params;
-        let valve = -x_v.abs() * self.orifice_slope(self.valve_drop(x_v, p_c));
-        self.beta_over_v_c * (self.valve_gain * valve - p.c_lb - p.c_ld)
+        equations::chamber_c_slope(self, p_c, x_v)
     }
 
     /// d(dP_C/dt)/dt at fixed P_C while the opening moves at `opening_rate` \[Pa/s^2\].
     #[inline]
     fn chamber_c_time_rate(&self, p_c: f64, x_v: f64, opening_rate: f64) -> f64 {
-        self.beta_over_v_c * self.valve_gain * self.orifice(self.valve_drop(x_v, p_c)) * opening_rate
+        equations::chamber_c_time_rate(self, p_c, x_v, opening_rate)
     }
 
     /// The plant's Jacobian d rhs / d state at `s`, as an [`Arrow`] around
@@ -319,41 +262,7 @@ impl Model {
     /// g(v) and the cavitation floor. While a stop holds the valve, only the
     /// pressures move. `opening_rate` is dx_v/dt, for the time column.
     pub fn arrow_jacobian(&self, s: &PlantState, x_v: f64, opening_rate: f64) -> Arrow<STATE_DIM> {
-        let p = &self.params;
-        let (b_slope, d_slope) = self.port_rates(s);
-        let c_slope = self.chamber_c_slope(s.p_c, x_v);
-        let mut time_rate = [0.0; STATE_DIM];
-        time_rate[3] = self.chamber_c_time_rate(s.p_c, x_v, opening_rate);
-        let v = s.velocity;
-        let z_rate = self.bristle_rate(v, s.bristle);
-        let friction = self.friction_force(s.lift, v, s.bristle, z_rate);
-        let mut arrow = Arrow {
-            hub: 1,
-            diagonal: [0.0, 0.0, b_slope, c_slope, d_slope, 0.0],
-            column: [0.0; STATE_DIM],
-            row: [0.0; STATE_DIM],
-            time_rate,
-        };
-        if self.held_by_stop(s, self.net_force(s, friction)) {
-            return arrow;
-        }
-        let coefficient = self.friction_coefficient(s.lift, v);
-        let z_self = if v == 0.0 { 0.0 } else { -v.abs() / self.bristle_limit(v) };
-        let z_of_v = if v == 0.0 { 1.0 } else { 1.0 - v.signum() * s.bristle / self.bristle_limit(v) };
-        arrow.diagonal[5] = z_self;
-        arrow.diagonal[1] = -coefficient * (p.sigma1 * z_of_v + p.sigma2) * self.inv_m;
-        arrow.column =
-            [1.0, 0.0, -self.beta_over_v_b * p.a_b, -self.beta_over_v_c * p.a_c, self.beta_over_v_d * p.a_d, z_of_v];
-        let friction_of_lift = if s.lift == 0.0 { 0.0 } else { friction * self.inv_four_x_max };
-        arrow.row = [
-            -(self.spring_stiffness(s.lift) + friction_of_lift) * self.inv_m,
-            0.0,
-            p.a_b * self.inv_m,
-            p.a_c * self.inv_m,
-            -p.a_d * self.inv_m,
-            -coefficient * (p.sigma0 + p.sigma1 * z_self) * self.inv_m,
-        ];
-        arrow
+        equations::arrow_jacobian(self, s, x_v, opening_rate)
     }
 
     /// Right-hand side of the plant, eqs. (1)-(11), (14)-(17), (22): d/dt of
@@ -365,22 +274,7 @@ impl Model {
     /// pressure at P_min cannot fall further).
     #[inline]
     pub fn rhs(&self, s: &PlantState, x_v: f64) -> PlantState {
-        let v = s.velocity;
-        let z_rate = self.bristle_rate(v, s.bristle);
-        let force = self.net_force(s, self.friction_force(s.lift, v, s.bristle, z_rate));
-        let held = self.held_by_stop(s, force);
-        let lift_rate = if held { 0.0 } else { v };
-        let [p_b_rate, p_c_rate, p_d_rate] = self.pressure_rates(s, lift_rate, x_v);
-        let p_min = self.params.p_min;
-        let floor = |pressure: f64, rate: f64| if pressure <= p_min && rate < 0.0 { 0.0 } else { rate };
-        PlantState {
-            lift: lift_rate,
-            velocity: if held { 0.0 } else { force * self.inv_m },
-            p_b: floor(s.p_b, p_b_rate),
-            p_c: floor(s.p_c, p_c_rate),
-            p_d: floor(s.p_d, p_d_rate),
-            bristle: if held { 0.0 } else { z_rate },
-        }
+        equations::rhs(self, s, x_v)
     }
 }
 
@@ -391,5 +285,7 @@ pub fn plant_rhs(s: &PlantState, x_v: f64, model: &Model) -> PlantState {
     model.rhs(s, x_v)
 }
 
+mod equations;
 mod substep;
+pub(crate) use equations::ModelLanes;
 pub(crate) use substep::{project_onto_stops, HeldSubsteps, PlantOverSubstep, MAX_PIECE_BOUNDS};

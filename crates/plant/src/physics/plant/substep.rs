@@ -2,52 +2,58 @@
 //! the smooth pieces between its kinks, the held-valve shortcut on the seat,
 //! the right-hand side and Jacobian the integrators see, and the stops.
 
+use super::equations::{self, Coefficients};
 use super::{Model, PlantState, STATE_DIM};
+use crate::physics::lanes::Lane;
 use crate::physics::ode::{Arrow, Method, OdeSystem};
 use crate::physics::params::Params;
-use crate::physics::valve::dead_band;
+use crate::physics::valve::dead_band_lanes;
 
 /// The plant over one integration substep, with the free spool motion given
 /// at the substep's start, middle and end (exact samples of the linear spool
 /// dynamics), interpolated quadratically in between, held at the spool stops
-/// and passed through the dead band (eq. 13) to give the real opening.
-pub(crate) struct PlantOverSubstep<'a> {
-    model: &'a Model,
-    t0: f64,
-    inv_h: f64,
+/// and passed through the dead band (eq. 13) to give the real opening. Of
+/// one plant, or of several on lanes (`C` = [`super::ModelLanes`]).
+pub(crate) struct PlantOverSubstep<'a, C = Model, L = f64> {
+    model: &'a C,
+    t0: L,
+    inv_h: L,
     /// Coefficients (A, B, C) of the spool interpolant A s^2 + B s + C, s = (t - t0)/h.
-    spool: (f64, f64, f64),
+    spool: (L, L, L),
 }
 
 /// Most split points a substep can have: two roots at each of four levels.
 pub(crate) const MAX_PIECE_BOUNDS: usize = 10;
 
-impl<'a> PlantOverSubstep<'a> {
+impl<'a, C: Coefficients<L>, L: Lane> PlantOverSubstep<'a, C, L> {
     /// The substep \[t0, t0 + h\] with the free spool position at its start,
     /// middle and end.
-    pub(crate) fn new(model: &'a Model, t0: f64, h: f64, spool: [f64; 3]) -> Self {
+    pub(crate) fn new(model: &'a C, t0: L, h: L, spool: [L; 3]) -> Self {
         let [a, m, b] = spool;
-        Self { model, t0, inv_h: 1.0 / h, spool: (2.0 * a - 4.0 * m + 2.0 * b, -3.0 * a + 4.0 * m - b, a) }
+        Self { model, t0, inv_h: L::splat(1.0) / h, spool: (a * 2.0 - m * 4.0 + b * 2.0, -a * 3.0 + m * 4.0 - b, a) }
     }
 
     #[inline]
-    fn opening_at(&self, t: f64) -> f64 {
+    fn opening_at(&self, t: L) -> L {
         self.opening_and_rate_at(t).0
     }
 
     /// The real opening and its rate dx_v/dt at `t` (0 at a stop or inside
     /// the dead band, where the opening does not follow the spool).
     #[inline]
-    fn opening_and_rate_at(&self, t: f64) -> (f64, f64) {
+    fn opening_and_rate_at(&self, t: L) -> (L, L) {
         let (qa, qb, qc) = self.spool;
+        let m = self.model;
         let s = (t - self.t0) * self.inv_h;
-        let p = self.model.params();
+        let limit = m.spool_limit();
         let spool = (qa * s + qb) * s + qc;
-        let opening = dead_band(spool.clamp(-p.spool_limit, p.spool_limit), p);
-        let moving = spool.abs() < p.spool_limit && opening != 0.0;
-        (opening, if moving { (2.0 * qa * s + qb) * self.inv_h } else { 0.0 })
+        let opening = dead_band_lanes(spool.clamp(-limit, limit), m.dead_band_pos(), m.dead_band_neg());
+        let moving = spool.abs().lt(limit) & !opening.eq(L::splat(0.0));
+        (opening, L::select(moving, (qa * 2.0 * s + qb) * self.inv_h, L::splat(0.0)))
     }
+}
 
+impl PlantOverSubstep<'_> {
     /// Fractions of the substep, in increasing order, where the spool reaches
     /// a stop or an edge of the dead band, plus 0 and 1. The opening has a
     /// kink there that would cost the integrator its order, so each piece
@@ -184,22 +190,23 @@ impl OdeSystem<1> for ChamberC<'_, '_> {
     }
 }
 
-impl OdeSystem<STATE_DIM> for PlantOverSubstep<'_> {
+impl<C: Coefficients<L>, L: Lane> OdeSystem<STATE_DIM, L> for PlantOverSubstep<'_, C, L> {
     #[inline]
-    fn derivative(&self, t: f64, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
-        self.model.rhs(&PlantState::from_array(x), self.opening_at(t)).to_array()
+    fn derivative(&self, t: L, x: &[L; STATE_DIM]) -> [L; STATE_DIM] {
+        equations::rhs(self.model, &PlantState::from_array(x), self.opening_at(t)).to_array()
     }
 
     #[inline]
-    fn stiff_diagonal(&self, x: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
-        let (b, d) = self.model.port_rates(&PlantState::from_array(x));
-        [0.0, 0.0, b, 0.0, d, 0.0]
+    fn stiff_diagonal(&self, x: &[L; STATE_DIM]) -> [L; STATE_DIM] {
+        let (b, d) = equations::port_rates(self.model, &PlantState::from_array(x));
+        let zero = L::splat(0.0);
+        [zero, zero, b, zero, d, zero]
     }
 
     #[inline]
-    fn arrow_jacobian(&self, t: f64, x: &[f64; STATE_DIM]) -> Arrow<STATE_DIM> {
+    fn arrow_jacobian(&self, t: L, x: &[L; STATE_DIM]) -> Arrow<STATE_DIM, L> {
         let (opening, opening_rate) = self.opening_and_rate_at(t);
-        self.model.arrow_jacobian(&PlantState::from_array(x), opening, opening_rate)
+        equations::arrow_jacobian(self.model, &PlantState::from_array(x), opening, opening_rate)
     }
 }
 

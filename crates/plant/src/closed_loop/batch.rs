@@ -1,0 +1,139 @@
+//! Many closed loops ticked together: each loop's readings, controller and
+//! valve as in [`ClosedLoop::tick`], and their plants' substeps side by side.
+//! Where several loops integrate a whole substep of the full plant by the
+//! Rosenbrock method, four at a time share each SIMD instruction: their
+//! states, spool samples and constants are gathered into lanes
+//! (structure of arrays, [`ModelLanes`]), stepped by the same
+//! [`ros2::step`] on [`F64x4`], and scattered back. The held-valve substeps,
+//! substeps split at a spool stop or dead-band edge, the seat contact and
+//! other methods take the single-loop path. Every lane computes the bits its
+//! loop computes alone, so a loop's trajectory does not depend on the batch.
+
+use crate::closed_loop::sim::{ClosedLoop, Pieces, Substep, TickProgress, TickReport, TickStart};
+use crate::control::Controller;
+use crate::error::Result;
+use crate::physics::lanes::{F64x4, Lane, LANES};
+use crate::physics::ode::{ros2, Method};
+use crate::physics::plant::{ModelLanes, PlantOverSubstep, PlantState, STATE_DIM};
+
+/// The most loops [`tick_batch`] steps side by side; longer slices are taken
+/// in chunks of this size (the scratch lives on the stack).
+pub const BATCH: usize = 64;
+
+/// Ticks every loop `loops[i]` with `active[i]` once, with `residuals[i]`
+/// added to its command, and writes its report to `reports[i]` (None where
+/// inactive). Same result, bit for bit, as `loops[i].tick(residuals[i])`.
+/// Returns how many loop-substeps were integrated on lanes.
+///
+/// # Panics
+/// If `residuals`, `active` or `reports` is shorter than `loops`.
+pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
+    loops: &mut [T],
+    residuals: &[f64],
+    active: &[bool],
+    reports: &mut [Option<Result<TickReport>>],
+) -> usize {
+    let n = loops.len();
+    let mut on_lanes = 0;
+    for at in (0..n).step_by(BATCH) {
+        let end = (at + BATCH).min(n);
+        on_lanes += tick_chunk(&mut loops[at..end], &residuals[at..end], &active[at..end], &mut reports[at..end]);
+    }
+    on_lanes
+}
+
+/// A loop is its own owner, for [`tick_batch`] on a slice of loops.
+impl<C: Controller> AsMut<ClosedLoop<C>> for ClosedLoop<C> {
+    fn as_mut(&mut self) -> &mut Self {
+        self
+    }
+}
+
+impl<C: Controller> AsRef<ClosedLoop<C>> for ClosedLoop<C> {
+    fn as_ref(&self) -> &Self {
+        self
+    }
+}
+
+/// [`tick_batch`] on at most [`BATCH`] loops.
+fn tick_chunk<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
+    loops: &mut [T],
+    residuals: &[f64],
+    active: &[bool],
+    reports: &mut [Option<Result<TickReport>>],
+) -> usize {
+    let n = loops.len();
+    let mut on_lanes = 0;
+    let mut started: [Option<TickStart>; BATCH] = [None; BATCH];
+    let mut progress: [TickProgress; BATCH] = std::array::from_fn(|_| TickProgress::default());
+    for i in 0..n {
+        reports[i] = None;
+        if !active[i] {
+            continue;
+        }
+        match loops[i].as_mut().begin_tick(residuals[i]) {
+            Ok((start, fresh)) => (started[i], progress[i]) = (Some(start), fresh),
+            Err(e) => reports[i] = Some(Err(e)),
+        }
+    }
+    let running = || (0..n).filter(|&i| started[i].is_some());
+    let substeps = running().map(|i| loops[i].as_ref().config().substeps).max().unwrap_or(0);
+    for substep in 0..substeps {
+        let mut queue = [(0usize, Pieces::default()); BATCH];
+        let mut queued = 0;
+        for i in running() {
+            let closed_loop = loops[i].as_mut();
+            if substep >= closed_loop.config().substeps {
+                continue;
+            }
+            match closed_loop.prepare_substep(&mut progress[i]) {
+                Substep::Done(after) => closed_loop.complete_substep(after, &mut progress[i]),
+                Substep::Integrate(pieces) if pieces.is_whole() && closed_loop.config().method == Method::Ros2 => {
+                    queue[queued] = (i, pieces);
+                    queued += 1;
+                }
+                Substep::Integrate(pieces) => {
+                    let after = closed_loop.integrate_pieces(&pieces, &mut progress[i]);
+                    closed_loop.complete_substep(after, &mut progress[i]);
+                }
+            }
+        }
+        for group in queue[..queued].chunks(LANES) {
+            integrate_on_lanes(loops, group, &mut progress);
+        }
+        on_lanes += queued;
+    }
+    for i in 0..n {
+        if let Some(start) = started[i] {
+            reports[i] = Some(loops[i].as_mut().finish_tick(start, &progress[i]));
+        }
+    }
+    on_lanes
+}
+
+/// One whole substep of the full plant by ROS2 for each loop of `group`
+/// (up to [`LANES`]; a short group fills its spare lanes with its last loop,
+/// whose copies are discarded), then each loop's seat contact and stops.
+fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
+    loops: &mut [T],
+    group: &[(usize, Pieces)],
+    progress: &mut [TickProgress; BATCH],
+) {
+    let lane = |k: usize| group[k.min(group.len() - 1)];
+    let loop_of = |k: usize| loops[lane(k).0].as_ref();
+    let coefficients = ModelLanes::gather(std::array::from_fn(|k| &loop_of(k).model));
+    let across = |value: &dyn Fn(usize) -> f64| F64x4::from_array(std::array::from_fn(|k| value(k)));
+    let h = across(&|k| loop_of(k).substep_length());
+    let spool: [F64x4; 3] = std::array::from_fn(|j| across(&|k| lane(k).1.spool[j]));
+    let x: [F64x4; STATE_DIM] = std::array::from_fn(|j| across(&|k| loop_of(k).state.to_array()[j]));
+    let ode = PlantOverSubstep::new(&coefficients, F64x4::splat(0.0), h, spool);
+    let next = ros2::step(&ode, F64x4::splat(0.0), &x, h).map(F64x4::to_array);
+    for (k, &(i, pieces)) in group.iter().enumerate() {
+        let closed_loop = loops[i].as_mut();
+        let h = closed_loop.substep_length();
+        let before = closed_loop.state.to_array();
+        let ode = PlantOverSubstep::new(&closed_loop.model, 0.0, h, pieces.spool);
+        let end = closed_loop.settle_piece(&ode, 0.0, &before, h, next.map(|values| values[k]), &mut progress[i]);
+        closed_loop.complete_substep(PlantState::from_array(&end), &mut progress[i]);
+    }
+}

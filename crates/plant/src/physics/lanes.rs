@@ -1,0 +1,334 @@
+//! One arithmetic for one plant and for several at once: the plant's
+//! equations are written once, generic over [`Lane`], and run on `f64` (one
+//! copy) or on [`F64x4`] (four copies per SIMD instruction, `wide`).
+//!
+//! Every operation of [`F64x4`] is the IEEE operation of `f64` on each lane
+//! (add, subtract, multiply, divide and square root round the same way, and
+//! no multiply-add is fused), and a branch becomes a select of the value the
+//! lane's own branch computes. So each lane of a batched step carries the
+//! same bits as the step of that copy alone.
+
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+/// A number type of the plant's equations: `f64`, or several `f64` lanes.
+pub trait Lane:
+    Copy
+    + Add<Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<Output = Self>
+    + Div<f64, Output = Self>
+    + Neg<Output = Self>
+{
+    /// Per-lane truth values.
+    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
+
+    fn splat(value: f64) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// The magnitude of `self` with the sign of `sign` (as `f64::copysign`).
+    fn copysign(self, sign: Self) -> Self;
+    /// e^x by [`crate::physics::math::exp`] on each lane.
+    fn exp(self) -> Self;
+    fn lt(self, other: Self) -> Self::Mask;
+    fn le(self, other: Self) -> Self::Mask;
+    fn gt(self, other: Self) -> Self::Mask;
+    fn ge(self, other: Self) -> Self::Mask;
+    fn eq(self, other: Self) -> Self::Mask;
+    /// Whether `mask` holds on every lane.
+    fn all(mask: Self::Mask) -> bool;
+    /// `yes` where `mask` holds, else `no`.
+    fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
+    /// As [`Lane::select`], computing only the side some lane needs: a
+    /// branch for `f64`, both sides only where the lanes disagree.
+    fn pick(mask: Self::Mask, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self;
+
+    /// `f64::clamp` (NaN stays NaN).
+    #[inline(always)]
+    fn clamp(self, low: Self, high: Self) -> Self {
+        let raised = Self::select(self.lt(low), low, self);
+        Self::select(raised.gt(high), high, raised)
+    }
+
+    /// The sum of `terms` in order from -0.0, as `Iterator::sum` of `f64`.
+    #[inline(always)]
+    fn sum(terms: impl Iterator<Item = Self>) -> Self {
+        terms.fold(Self::splat(-0.0), |total, term| total + term)
+    }
+}
+
+impl Lane for f64 {
+    type Mask = bool;
+
+    #[inline(always)]
+    fn splat(value: f64) -> Self {
+        value
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        f64::copysign(self, sign)
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        crate::physics::math::exp(self)
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> bool {
+        self < other
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> bool {
+        self <= other
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> bool {
+        self >= other
+    }
+    #[inline(always)]
+    fn eq(self, other: Self) -> bool {
+        self == other
+    }
+    #[inline(always)]
+    fn all(mask: bool) -> bool {
+        mask
+    }
+    #[inline(always)]
+    fn select(mask: bool, yes: Self, no: Self) -> Self {
+        if mask {
+            yes
+        } else {
+            no
+        }
+    }
+    #[inline(always)]
+    fn pick(mask: bool, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
+        if mask {
+            yes()
+        } else {
+            no()
+        }
+    }
+}
+
+/// Copies per [`F64x4`].
+pub const LANES: usize = 4;
+
+/// Four `f64` lanes (`wide::f64x4`: one AVX instruction where the build
+/// enables AVX, two SSE2 instructions otherwise).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct F64x4(wide::f64x4);
+
+/// Per-lane truth values of [`F64x4`]: all bits set where true.
+#[derive(Debug, Clone, Copy)]
+pub struct Mask4(wide::f64x4);
+
+impl F64x4 {
+    #[inline(always)]
+    pub fn from_array(values: [f64; LANES]) -> Self {
+        Self(wide::f64x4::from_array(values))
+    }
+    #[inline(always)]
+    pub fn to_array(self) -> [f64; LANES] {
+        self.0.to_array()
+    }
+}
+
+impl Mask4 {
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        self.0.to_bitmask()
+    }
+}
+
+macro_rules! lane_operator {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl $trait for F64x4 {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                Self(self.0 $op other.0)
+            }
+        }
+        impl $trait<f64> for F64x4 {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: f64) -> Self {
+                Self(self.0 $op wide::f64x4::splat(other))
+            }
+        }
+    };
+}
+lane_operator!(Add, add, +);
+lane_operator!(Sub, sub, -);
+lane_operator!(Mul, mul, *);
+lane_operator!(Div, div, /);
+
+impl Neg for F64x4 {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self(-self.0)
+    }
+}
+
+impl BitAnd for Mask4 {
+    type Output = Self;
+    #[inline(always)]
+    fn bitand(self, other: Self) -> Self {
+        Self(self.0 & other.0)
+    }
+}
+impl BitOr for Mask4 {
+    type Output = Self;
+    #[inline(always)]
+    fn bitor(self, other: Self) -> Self {
+        Self(self.0 | other.0)
+    }
+}
+impl Not for Mask4 {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        // Every bit flipped: all ones where the lane was false.
+        Self(self.0 ^ wide::f64x4::splat(0.0).simd_eq(wide::f64x4::splat(0.0)))
+    }
+}
+
+impl Lane for F64x4 {
+    type Mask = Mask4;
+
+    #[inline(always)]
+    fn splat(value: f64) -> Self {
+        Self(wide::f64x4::splat(value))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Self(self.0.sqrt())
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Self(self.0.abs())
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        Self(self.0.copysign(sign.0))
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        Self::from_array(self.to_array().map(crate::physics::math::exp))
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> Mask4 {
+        Mask4(self.0.simd_lt(other.0))
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> Mask4 {
+        Mask4(self.0.simd_le(other.0))
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> Mask4 {
+        Mask4(self.0.simd_gt(other.0))
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> Mask4 {
+        Mask4(self.0.simd_ge(other.0))
+    }
+    #[inline(always)]
+    fn eq(self, other: Self) -> Mask4 {
+        Mask4(self.0.simd_eq(other.0))
+    }
+    #[inline(always)]
+    fn all(mask: Mask4) -> bool {
+        mask.bits() == 0b1111
+    }
+    #[inline(always)]
+    fn select(mask: Mask4, yes: Self, no: Self) -> Self {
+        Self(mask.0.select(yes.0, no.0))
+    }
+    #[inline(always)]
+    fn pick(mask: Mask4, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
+        match mask.bits() {
+            0b1111 => yes(),
+            0 => no(),
+            _ => Self::select(mask, yes(), no()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values where the rounding of each operation, a sign of zero or a
+    /// comparison could differ.
+    const SAMPLES: [f64; 12] = [0.0, -0.0, 1.0, -1.0, 0.1, -3.7e5, 2.5e-310, 1e300, 7.0, -2.0, 1.0 / 3.0, 6.02e23];
+
+    #[test]
+    fn every_lane_computes_the_bits_of_its_scalar() {
+        for &a in &SAMPLES {
+            let lanes_a = F64x4::from_array([a, -a, a * 0.5, a + 1.0]);
+            for &b in &SAMPLES {
+                let lanes_b = F64x4::from_array([b, b, -b, b * 3.0]);
+                let scalar_a = lanes_a.to_array();
+                let scalar_b = lanes_b.to_array();
+                let check = |name: &str, lanes: F64x4, scalar: &dyn Fn(f64, f64) -> f64| {
+                    for i in 0..LANES {
+                        let expected = scalar(scalar_a[i], scalar_b[i]);
+                        let got = lanes.to_array()[i];
+                        assert!(
+                            got.to_bits() == expected.to_bits() || (got.is_nan() && expected.is_nan()),
+                            "{name}({}, {}): lane {got:e}, scalar {expected:e}",
+                            scalar_a[i],
+                            scalar_b[i]
+                        );
+                    }
+                };
+                check("add", lanes_a + lanes_b, &|x, y| x + y);
+                check("sub", lanes_a - lanes_b, &|x, y| x - y);
+                check("mul", lanes_a * lanes_b, &|x, y| x * y);
+                check("div", lanes_a / lanes_b, &|x, y| x / y);
+                check("mul f64", lanes_a * b, &|x, _| x * b);
+                check("sqrt", lanes_a.abs().sqrt(), &|x, _| x.abs().sqrt());
+                check("copysign", lanes_a.copysign(lanes_b), &|x, y| x.copysign(y));
+                check("neg", -lanes_a, &|x, _| -x);
+                check("exp", (lanes_a * 1e-3).exp(), &|x, _| crate::physics::math::exp(x * 1e-3));
+                check("clamp", lanes_a.clamp(F64x4::splat(-2.0), F64x4::splat(7.0)), &|x, _| x.clamp(-2.0, 7.0));
+                let pick = |mask: Mask4| F64x4::pick(mask, || lanes_a, || lanes_b);
+                check("lt", pick(lanes_a.lt(lanes_b)), &|x, y| if x < y { x } else { y });
+                check("le", pick(lanes_a.le(lanes_b)), &|x, y| if x <= y { x } else { y });
+                check("gt", pick(lanes_a.gt(lanes_b)), &|x, y| if x > y { x } else { y });
+                check("ge", pick(lanes_a.ge(lanes_b)), &|x, y| if x >= y { x } else { y });
+                check("eq", pick(lanes_a.eq(lanes_b)), &|x, y| if x == y { x } else { y });
+                check("not", pick(!lanes_a.eq(lanes_b)), &|x, y| if x != y { x } else { y });
+                let both = lanes_a.gt(F64x4::splat(0.0)) & lanes_b.lt(F64x4::splat(1.0));
+                check("and", pick(both), &|x, y| if x > 0.0 && y < 1.0 { x } else { y });
+                let either = lanes_a.gt(F64x4::splat(0.0)) | lanes_b.lt(F64x4::splat(1.0));
+                check("or", pick(either), &|x, y| if x > 0.0 || y < 1.0 { x } else { y });
+            }
+        }
+    }
+
+    #[test]
+    fn the_sum_starts_where_the_standard_sum_does() {
+        let terms = [-0.0, -0.0];
+        let scalar: f64 = terms.iter().sum();
+        assert_eq!(f64::sum(terms.into_iter()).to_bits(), scalar.to_bits());
+        let lanes = F64x4::sum(terms.into_iter().map(F64x4::splat));
+        assert_eq!(lanes.to_array()[0].to_bits(), scalar.to_bits());
+    }
+}
