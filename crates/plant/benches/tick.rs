@@ -4,10 +4,14 @@
 //! the `-v0` plant, and (`*_v2`) with the `-v2` controller: the realistic
 //! sensors, the model estimator, the seat logic and the noise-matched gains;
 //! `*_ros2x*` with the Rosenbrock-W method at 2, 3 and 4 substeps.
-//! Reports ticks per second; the performance table of docs/performance.md
-//! comes from this benchmark.
+//! `*_batch64`: 64 loops ticked together (`tick_batch`, whole ROS2 substeps
+//! on SIMD lanes), their cycles staggered so that some sit on the seat while
+//! others move, as in a vector env; one iteration ticks all 64, and the
+//! throughput counts loop-ticks. Reports ticks per second; the performance
+//! table of docs/performance.md comes from this benchmark.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
 use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::physics::ode::Method;
 use fvvha_plant::physics::sensors::SensorConfig;
@@ -53,6 +57,14 @@ fn bench_ticks(c: &mut Criterion) {
         ("bif_ros2x4", ControllerKind::Bif, ros2(4), real, matched, paper),
         ("bif_rk4x8_ideal_printed", ControllerKind::Bif, default, ideal, printed, paper),
         ("bif_rk4x8_v2", ControllerKind::Bif, noisy, real, noise_matched, v2),
+        (
+            "bif_ros2x2_v2",
+            ControllerKind::Bif,
+            SimConfig { sensors: SensorConfig::realistic(), ..ros2(2) },
+            real,
+            noise_matched,
+            v2,
+        ),
         ("bif_ilc_rk4x8_v2", ControllerKind::BifIlc, noisy, real, noise_matched, v2),
     ];
     for (name, kind, config, params, gains, options) in cases {
@@ -68,6 +80,34 @@ fn bench_ticks(c: &mut Criterion) {
         });
     }
     group.finish();
+
+    const COPIES: usize = 64;
+    let mut group = c.benchmark_group("closed_loop_tick");
+    group.throughput(Throughput::Elements(COPIES as u64));
+    let v2_ros2 = SimConfig { sensors: SensorConfig::realistic(), ..ros2(2) };
+    for (name, config, gains, options) in
+        [("bif_ros2x2_batch64", ros2(2), matched, paper), ("bif_ros2x2_v2_batch64", v2_ros2, noise_matched, v2)]
+    {
+        let mut loops: Vec<ClosedLoop> = (0..COPIES)
+            .map(|i| {
+                let config = SimConfig { seed: i as u64, ..config };
+                let mut sim = closed_loop(ControllerKind::Bif, config, real, &gains, options);
+                sim.run(staggered_start(i, COPIES), None).expect("finite");
+                sim
+            })
+            .collect();
+        let (residuals, active, mut reports) = ([0.0; COPIES], [true; COPIES], vec![None; COPIES]);
+        let mut scratch = BatchScratch::default();
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(tick_batch(&mut loops, &residuals, &active, &mut reports, &mut scratch)));
+        });
+    }
+    group.finish();
+}
+
+/// Ticks to run copy `i` of `copies` before timing: their phases spread over a 1200 r/min cycle.
+fn staggered_start(i: usize, copies: usize) -> u64 {
+    (5000 * i / copies) as u64
 }
 
 criterion_group!(benches, bench_ticks);

@@ -1,11 +1,14 @@
-//! Loops ticked together ([`tick_batch`]) follow, bit for bit, the
-//! trajectories they follow alone, whatever the batch holds: different
-//! plants, noise seeds, residuals, integrators and substeps, and loops that
-//! sit out some ticks.
+//! Loops ticked together ([`tick_batch`]) and tasks stepped together
+//! ([`Task::step_batch`]) follow, bit for bit, the trajectories they follow
+//! alone, whatever the batch holds: different plants, noise seeds,
+//! residuals, actions, integrators and substeps, and members that sit out.
 
-use fvvha_plant::closed_loop::batch::tick_batch;
+use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
+use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::physics::ode::Method;
 use fvvha_plant::physics::sensors::SensorConfig;
+use fvvha_plant::task::batch::StepScratch;
+use fvvha_plant::task::{ActionMode, Scenario, Task, TaskConfig};
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig,
 };
@@ -45,13 +48,13 @@ fn sits_out(i: usize, tick: u64) -> bool {
 fn a_batched_tick_is_bit_for_bit_the_single_tick() {
     let mut alone: Vec<ClosedLoop> = (0..LOOPS).map(closed_loop).collect();
     let mut together: Vec<ClosedLoop> = (0..LOOPS).map(closed_loop).collect();
-    let mut reports = vec![None; LOOPS];
+    let (mut reports, mut scratch) = (vec![None; LOOPS], BatchScratch::default());
     let mut on_lanes = 0;
     let mut landings = 0;
     for tick in 0..TICKS {
         let residuals: Vec<f64> = (0..LOOPS).map(|i| residual(i, tick)).collect();
         let active: Vec<bool> = (0..LOOPS).map(|i| !sits_out(i, tick)).collect();
-        on_lanes += tick_batch(&mut together, &residuals, &active, &mut reports);
+        on_lanes += tick_batch(&mut together, &residuals, &active, &mut reports, &mut scratch);
         for i in 0..LOOPS {
             let expected = active[i].then(|| alone[i].tick(residuals[i]));
             let got = &reports[i];
@@ -72,10 +75,84 @@ fn a_failing_loop_fails_alone() {
     let mut loops: Vec<ClosedLoop> = (0..5).map(closed_loop).collect();
     let mut reports = vec![None; 5];
     let residuals = [0.0, f64::NAN, 0.0, 0.0, 0.0];
-    tick_batch(&mut loops, &residuals, &[true; 5], &mut reports);
+    tick_batch(&mut loops, &residuals, &[true; 5], &mut reports, &mut BatchScratch::default());
     assert!(matches!(reports[1], Some(Err(_))), "{:?}", reports[1]);
     let mut single = closed_loop(0);
     let expected = single.tick(0.0);
     assert_eq!(format!("{:?}", reports[0]), format!("{:?}", Some(expected)));
     assert!(reports.iter().enumerate().all(|(i, r)| i == 1 || matches!(r, Some(Ok(_)))));
+}
+
+/// `-v2`-like tasks (randomized plants, realistic sensors, the model
+/// estimator and seat logic, ROS2 x2) and one `-v1`-like (RK4 x8), in
+/// several action modes, whose episodes end and restart at different steps.
+fn task(i: usize) -> Task {
+    let mut config = TaskConfig {
+        action_mode: [ActionMode::Residual, ActionMode::Gains, ActionMode::ResidualGains][i % 3],
+        scenario: Scenario::random(),
+        sensors: SensorConfig::realistic(),
+        controller_options: ControllerOptions::v2(),
+        method: Method::Ros2,
+        substeps: 2,
+        max_episode_steps: Some(150 + 40 * i as u64),
+        ..TaskConfig::default()
+    };
+    for (name, low, high) in [("m", 0.8, 1.2), ("beta_e", 0.7, 1.3), ("v_c", 0.8, 1.2)] {
+        config.randomize.insert(name.into(), [low, high]);
+    }
+    if i == 4 {
+        (config.method, config.substeps, config.controller_options) = (Method::Rk4, 8, ControllerOptions::default());
+    }
+    let mut task = Task::new(config).unwrap();
+    task.reset(Some(100 + i as u64)).unwrap();
+    task
+}
+
+fn action(task: &Task, i: usize, step: usize) -> Vec<f64> {
+    (0..task.action_dim()).map(|j| ((step * 7 + i * 5 + j * 3) as f64 * 0.37).sin() * 0.8).collect()
+}
+
+#[test]
+fn tasks_stepped_together_step_bit_for_bit_as_alone() {
+    const TASKS: usize = 9;
+    let mut alone: Vec<Task> = (0..TASKS).map(task).collect();
+    let mut together: Vec<Task> = (0..TASKS).map(task).collect();
+    let (mut outcomes, mut scratch) = (Vec::new(), StepScratch::default());
+    let mut ends = 0;
+    for step in 0..900 {
+        let actions: Vec<Vec<f64>> = (0..TASKS).map(|i| action(&alone[i], i, step)).collect();
+        let stepping: Vec<bool> = (0..TASKS).map(|i| (step + i) % 13 != 0).collect();
+        Task::step_batch(&mut together, |i| &actions[i], &stepping, &mut outcomes, &mut scratch);
+        for i in 0..TASKS {
+            let expected = stepping[i].then(|| alone[i].step(&actions[i]));
+            assert_eq!(format!("{:?}", outcomes[i]), format!("{expected:?}"), "task {i}, step {step}");
+            let bits = |t: &Task| t.observation().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&together[i]), bits(&alone[i]), "task {i}, step {step}");
+            if let Some(Ok(outcome)) = expected {
+                if outcome.terminated.is_some() || outcome.truncated {
+                    ends += 1;
+                    alone[i].reset(None).unwrap();
+                    together[i].reset(None).unwrap();
+                }
+            }
+        }
+    }
+    assert_eq!(
+        format!("{:?}", together.iter().map(Task::sim).collect::<Vec<_>>()),
+        format!("{:?}", alone.iter().map(Task::sim).collect::<Vec<_>>())
+    );
+    assert!(ends >= TASKS, "only {ends} episode ends: the restarts went untested");
+}
+
+#[test]
+fn a_bad_action_in_a_batch_is_refused_by_name_and_steps_nothing() {
+    let mut tasks: Vec<Task> = [0, 3, 6].into_iter().map(task).collect(); // residual actions
+    let before = format!("{:?}", tasks[1].sim());
+    let actions = [vec![0.0], vec![f64::NAN], vec![0.0]];
+    let mut outcomes = Vec::new();
+    Task::step_batch(&mut tasks, |i| &actions[i], &[true; 3], &mut outcomes, &mut StepScratch::default());
+    let message = format!("{:?}", outcomes[1]);
+    assert!(message.contains("action"), "{message}");
+    assert_eq!(format!("{:?}", tasks[1].sim()), before);
+    assert!(matches!(outcomes[0], Some(Ok(_))) && matches!(outcomes[2], Some(Ok(_))));
 }

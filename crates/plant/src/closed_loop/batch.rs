@@ -14,11 +14,16 @@ use crate::control::Controller;
 use crate::error::Result;
 use crate::physics::lanes::{F64x4, Lane, LANES};
 use crate::physics::ode::{ros2, Method};
-use crate::physics::plant::{ModelLanes, PlantOverSubstep, PlantState, STATE_DIM};
+use crate::physics::plant::{ModelLanes, PlantOverSubstep, PlantState, SpoolOverSubstep, STATE_DIM};
 
-/// The most loops [`tick_batch`] steps side by side; longer slices are taken
-/// in chunks of this size (the scratch lives on the stack).
-pub const BATCH: usize = 64;
+/// What [`tick_batch`] keeps per loop during a tick, reused from call to
+/// call: it grows to the batch's size once, so a tick allocates nothing.
+#[derive(Default)]
+pub struct BatchScratch {
+    started: Vec<Option<TickStart>>,
+    progress: Vec<TickProgress>,
+    queue: Vec<(usize, Pieces)>,
+}
 
 /// Ticks every loop `loops[i]` with `active[i]` once, with `residuals[i]`
 /// added to its command, and writes its report to `reports[i]` (None where
@@ -32,42 +37,16 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
     residuals: &[f64],
     active: &[bool],
     reports: &mut [Option<Result<TickReport>>],
+    scratch: &mut BatchScratch,
 ) -> usize {
     let n = loops.len();
-    let mut on_lanes = 0;
-    for at in (0..n).step_by(BATCH) {
-        let end = (at + BATCH).min(n);
-        on_lanes += tick_chunk(&mut loops[at..end], &residuals[at..end], &active[at..end], &mut reports[at..end]);
-    }
-    on_lanes
-}
-
-/// A loop is its own owner, for [`tick_batch`] on a slice of loops.
-impl<C: Controller> AsMut<ClosedLoop<C>> for ClosedLoop<C> {
-    fn as_mut(&mut self) -> &mut Self {
-        self
-    }
-}
-
-impl<C: Controller> AsRef<ClosedLoop<C>> for ClosedLoop<C> {
-    fn as_ref(&self) -> &Self {
-        self
-    }
-}
-
-/// [`tick_batch`] on at most [`BATCH`] loops.
-fn tick_chunk<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
-    loops: &mut [T],
-    residuals: &[f64],
-    active: &[bool],
-    reports: &mut [Option<Result<TickReport>>],
-) -> usize {
-    let n = loops.len();
-    let mut on_lanes = 0;
-    let mut started: [Option<TickStart>; BATCH] = [None; BATCH];
-    let mut progress: [TickProgress; BATCH] = std::array::from_fn(|_| TickProgress::default());
+    assert!(residuals.len() >= n && active.len() >= n && reports.len() >= n, "one residual, flag and report per loop");
+    let BatchScratch { started, progress, queue } = scratch;
+    started.resize(n, None);
+    progress.resize_with(n, TickProgress::default);
+    queue.resize(n, (0, Pieces::default()));
     for i in 0..n {
-        reports[i] = None;
+        (started[i], reports[i]) = (None, None);
         if !active[i] {
             continue;
         }
@@ -76,12 +55,11 @@ fn tick_chunk<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
             Err(e) => reports[i] = Some(Err(e)),
         }
     }
-    let running = || (0..n).filter(|&i| started[i].is_some());
-    let substeps = running().map(|i| loops[i].as_ref().config().substeps).max().unwrap_or(0);
-    for substep in 0..substeps {
-        let mut queue = [(0usize, Pieces::default()); BATCH];
+    let substeps = (0..n).filter(|&i| started[i].is_some()).map(|i| loops[i].as_ref().config().substeps).max();
+    let mut on_lanes = 0;
+    for substep in 0..substeps.unwrap_or(0) {
         let mut queued = 0;
-        for i in running() {
+        for i in (0..n).filter(|&i| started[i].is_some()) {
             let closed_loop = loops[i].as_mut();
             if substep >= closed_loop.config().substeps {
                 continue;
@@ -99,7 +77,7 @@ fn tick_chunk<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
             }
         }
         for group in queue[..queued].chunks(LANES) {
-            integrate_on_lanes(loops, group, &mut progress);
+            integrate_on_lanes(loops, group, progress);
         }
         on_lanes += queued;
     }
@@ -111,28 +89,42 @@ fn tick_chunk<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
     on_lanes
 }
 
+/// A loop is its own owner, for [`tick_batch`] on a slice of loops.
+impl<C: Controller> AsMut<ClosedLoop<C>> for ClosedLoop<C> {
+    fn as_mut(&mut self) -> &mut Self {
+        self
+    }
+}
+
+impl<C: Controller> AsRef<ClosedLoop<C>> for ClosedLoop<C> {
+    fn as_ref(&self) -> &Self {
+        self
+    }
+}
+
 /// One whole substep of the full plant by ROS2 for each loop of `group`
 /// (up to [`LANES`]; a short group fills its spare lanes with its last loop,
 /// whose copies are discarded), then each loop's seat contact and stops.
+#[inline(never)]
 fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
     loops: &mut [T],
     group: &[(usize, Pieces)],
-    progress: &mut [TickProgress; BATCH],
+    progress: &mut [TickProgress],
 ) {
     let lane = |k: usize| group[k.min(group.len() - 1)];
     let loop_of = |k: usize| loops[lane(k).0].as_ref();
     let coefficients = ModelLanes::gather(std::array::from_fn(|k| &loop_of(k).model));
     let across = |value: &dyn Fn(usize) -> f64| F64x4::from_array(std::array::from_fn(|k| value(k)));
     let h = across(&|k| loop_of(k).substep_length());
-    let spool: [F64x4; 3] = std::array::from_fn(|j| across(&|k| lane(k).1.spool[j]));
+    let motion = SpoolOverSubstep::gather(std::array::from_fn(|k| lane(k).1.motion));
     let x: [F64x4; STATE_DIM] = std::array::from_fn(|j| across(&|k| loop_of(k).state.to_array()[j]));
-    let ode = PlantOverSubstep::new(&coefficients, F64x4::splat(0.0), h, spool);
+    let ode = PlantOverSubstep::new(&coefficients, motion);
     let next = ros2::step(&ode, F64x4::splat(0.0), &x, h).map(F64x4::to_array);
     for (k, &(i, pieces)) in group.iter().enumerate() {
         let closed_loop = loops[i].as_mut();
         let h = closed_loop.substep_length();
         let before = closed_loop.state.to_array();
-        let ode = PlantOverSubstep::new(&closed_loop.model, 0.0, h, pieces.spool);
+        let ode = PlantOverSubstep::new(&closed_loop.model, pieces.motion);
         let end = closed_loop.settle_piece(&ode, 0.0, &before, h, next.map(|values| values[k]), &mut progress[i]);
         closed_loop.complete_substep(PlantState::from_array(&end), &mut progress[i]);
     }

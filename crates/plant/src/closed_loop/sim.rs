@@ -12,7 +12,8 @@ use crate::error::{require_finite, Error, Result};
 use crate::physics::ode::{Method, OdeSystem};
 use crate::physics::params::Params;
 use crate::physics::plant::{
-    project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, MAX_PIECE_BOUNDS, STATE_DIM,
+    project_onto_stops, HeldSubsteps, Model, PlantOverSubstep, PlantState, SpoolOverSubstep, MAX_PIECE_BOUNDS,
+    STATE_DIM,
 };
 use crate::physics::sensors::{Readings, SensorConfig, Sensors};
 use crate::physics::valve::ProportionalValve;
@@ -85,7 +86,7 @@ pub(crate) struct TickStart {
 }
 
 /// What a tick's substeps share: the held-valve weights and the hardest landing so far.
-#[derive(Default)]
+#[derive(Default, Clone)]
 pub(crate) struct TickProgress {
     held: HeldSubsteps,
     landing: Option<f64>,
@@ -105,10 +106,10 @@ pub(crate) enum Substep {
     Integrate(Pieces),
 }
 
-/// The spool's samples over a substep and the smooth pieces between its kinks.
+/// The spool's motion over a substep and the smooth pieces between its kinks.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pieces {
-    pub(crate) spool: [f64; 3],
+    pub(crate) motion: SpoolOverSubstep,
     bounds: [f64; MAX_PIECE_BOUNDS],
     count: usize,
 }
@@ -241,16 +242,18 @@ impl<C: Controller> ClosedLoop<C> {
     }
 
     /// The substep's length \[s\].
+    #[inline(always)]
     pub(crate) fn substep_length(&self) -> f64 {
         self.dt / self.config.substeps as f64
     }
 
     /// Moves the valve over the next substep and takes the substep if the
     /// held-valve shortcut applies; otherwise says what to integrate.
+    #[inline(always)]
     pub(crate) fn prepare_substep(&mut self, progress: &mut TickProgress) -> Substep {
         let h = self.substep_length();
-        let spool = self.valve.advance_substep();
-        let ode = PlantOverSubstep::new(&self.model, 0.0, h, spool);
+        let motion = SpoolOverSubstep::new(0.0, h, self.valve.advance_substep());
+        let ode = PlantOverSubstep::new(&self.model, motion);
         let mut bounds = [0.0; MAX_PIECE_BOUNDS];
         let count = ode.smooth_pieces(&mut bounds);
         if self.config.held_shortcut {
@@ -259,14 +262,15 @@ impl<C: Controller> ClosedLoop<C> {
                 return Substep::Done(after);
             }
         }
-        Substep::Integrate(Pieces { spool, bounds, count })
+        Substep::Integrate(Pieces { motion, bounds, count })
     }
 
     /// The full plant over the substep's smooth pieces, by the loop's method.
+    #[inline(always)]
     pub(crate) fn integrate_pieces(&self, pieces: &Pieces, progress: &mut TickProgress) -> PlantState {
         let h = self.substep_length();
         let method = self.config.method;
-        let ode = PlantOverSubstep::new(&self.model, 0.0, h, pieces.spool);
+        let ode = PlantOverSubstep::new(&self.model, pieces.motion);
         let mut x = self.state.to_array();
         for w in pieces.bounds[..pieces.count].windows(2) {
             let (t0, dt) = (w[0] * h, (w[1] - w[0]) * h);
@@ -279,6 +283,7 @@ impl<C: Controller> ClosedLoop<C> {
     /// A piece's end as the method gave it, unless the Rosenbrock method
     /// stepped through the seat: then its contact is located
     /// ([`step_through_seat`]) and the landing recorded.
+    #[inline(always)]
     pub(crate) fn settle_piece(
         &self,
         ode: &PlantOverSubstep<'_>,
@@ -299,6 +304,7 @@ impl<C: Controller> ClosedLoop<C> {
     }
 
     /// The substep's end state, put back on the stops.
+    #[inline(always)]
     pub(crate) fn complete_substep(&mut self, mut after: PlantState, progress: &mut TickProgress) {
         if let Some(v) = project_onto_stops(&self.state, &mut after, self.model.params()) {
             progress.land(v);

@@ -40,6 +40,10 @@ pub trait Lane:
     fn eq(self, other: Self) -> Self::Mask;
     /// Whether `mask` holds on every lane.
     fn all(mask: Self::Mask) -> bool;
+    /// `a` and `b`, `b` evaluated only where it can matter (`&&` for `f64`).
+    fn both(a: Self::Mask, b: impl FnOnce() -> Self::Mask) -> Self::Mask;
+    /// `a` or `b`, `b` evaluated only where it can matter (`||` for `f64`).
+    fn either(a: Self::Mask, b: impl FnOnce() -> Self::Mask) -> Self::Mask;
     /// `yes` where `mask` holds, else `no`.
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
     /// As [`Lane::select`], computing only the side some lane needs: a
@@ -106,6 +110,14 @@ impl Lane for f64 {
     #[inline(always)]
     fn all(mask: bool) -> bool {
         mask
+    }
+    #[inline(always)]
+    fn both(a: bool, b: impl FnOnce() -> bool) -> bool {
+        a && b()
+    }
+    #[inline(always)]
+    fn either(a: bool, b: impl FnOnce() -> bool) -> bool {
+        a || b()
     }
     #[inline(always)]
     fn select(mask: bool, yes: Self, no: Self) -> Self {
@@ -230,7 +242,13 @@ impl Lane for F64x4 {
     }
     #[inline(always)]
     fn exp(self) -> Self {
-        Self::from_array(self.to_array().map(crate::physics::math::exp))
+        use crate::physics::math::{exp, exp_in_table_range, exp_reduced, exp_scale};
+        if !Self::all(exp_in_table_range(self)) {
+            return Self::from_array(self.to_array().map(exp));
+        }
+        let (shifted, expm1) = exp_reduced(self);
+        let scale = Self::from_array(shifted.0.to_bits().to_array().map(exp_scale));
+        scale + scale * expm1
     }
     #[inline(always)]
     fn lt(self, other: Self) -> Mask4 {
@@ -255,6 +273,22 @@ impl Lane for F64x4 {
     #[inline(always)]
     fn all(mask: Mask4) -> bool {
         mask.bits() == 0b1111
+    }
+    #[inline(always)]
+    fn both(a: Mask4, b: impl FnOnce() -> Mask4) -> Mask4 {
+        if a.bits() == 0 {
+            a
+        } else {
+            a & b()
+        }
+    }
+    #[inline(always)]
+    fn either(a: Mask4, b: impl FnOnce() -> Mask4) -> Mask4 {
+        if a.bits() == 0b1111 {
+            a
+        } else {
+            a | b()
+        }
     }
     #[inline(always)]
     fn select(mask: Mask4, yes: Self, no: Self) -> Self {
@@ -307,6 +341,7 @@ mod tests {
                 check("copysign", lanes_a.copysign(lanes_b), &|x, y| x.copysign(y));
                 check("neg", -lanes_a, &|x, _| -x);
                 check("exp", (lanes_a * 1e-3).exp(), &|x, _| crate::physics::math::exp(x * 1e-3));
+                check("exp far", (lanes_a * 3.0).exp(), &|x, _| crate::physics::math::exp(x * 3.0));
                 check("clamp", lanes_a.clamp(F64x4::splat(-2.0), F64x4::splat(7.0)), &|x, _| x.clamp(-2.0, 7.0));
                 let pick = |mask: Mask4| F64x4::pick(mask, || lanes_a, || lanes_b);
                 check("lt", pick(lanes_a.lt(lanes_b)), &|x, y| if x < y { x } else { y });
@@ -315,10 +350,23 @@ mod tests {
                 check("ge", pick(lanes_a.ge(lanes_b)), &|x, y| if x >= y { x } else { y });
                 check("eq", pick(lanes_a.eq(lanes_b)), &|x, y| if x == y { x } else { y });
                 check("not", pick(!lanes_a.eq(lanes_b)), &|x, y| if x != y { x } else { y });
-                let both = lanes_a.gt(F64x4::splat(0.0)) & lanes_b.lt(F64x4::splat(1.0));
-                check("and", pick(both), &|x, y| if x > 0.0 && y < 1.0 { x } else { y });
-                let either = lanes_a.gt(F64x4::splat(0.0)) | lanes_b.lt(F64x4::splat(1.0));
-                check("or", pick(either), &|x, y| if x > 0.0 || y < 1.0 { x } else { y });
+                let (positive, below_one) = (lanes_a.gt(F64x4::splat(0.0)), lanes_b.lt(F64x4::splat(1.0)));
+                check("and", pick(positive & below_one), &|x, y| if x > 0.0 && y < 1.0 { x } else { y });
+                check("both", pick(F64x4::both(positive, || below_one)), &|x, y| {
+                    if x > 0.0 && y < 1.0 {
+                        x
+                    } else {
+                        y
+                    }
+                });
+                check("or", pick(positive | below_one), &|x, y| if x > 0.0 || y < 1.0 { x } else { y });
+                check("either", pick(F64x4::either(positive, || below_one)), &|x, y| {
+                    if x > 0.0 || y < 1.0 {
+                        x
+                    } else {
+                        y
+                    }
+                });
             }
         }
     }

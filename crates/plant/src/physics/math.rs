@@ -5,6 +5,8 @@
 //! 1 ulp of the correctly rounded result (tested against `f64::exp`), and the
 //! same bits on every platform.
 
+use crate::physics::lanes::Lane;
+
 /// 2^(j/64), j = 0..63, correctly rounded.
 const TWO_POW_J_64: [f64; 64] = [
     f64::from_bits(0x3ff0000000000000),
@@ -85,19 +87,39 @@ const ROUND_SHIFT: f64 = 6_755_399_441_055_744.0;
 #[inline]
 pub fn exp(x: f64) -> f64 {
     // Results near overflow, subnormal or special (and NaN) take the library path.
-    if !(x > -708.0 && x < 709.0) {
+    if !exp_in_table_range(x) {
         return x.exp();
     }
+    let (shifted, expm1) = exp_reduced(x);
+    let scale = exp_scale(shifted.to_bits());
+    scale + scale * expm1
+}
+
+/// Whether [`exp`] takes its table path at `x` (on lanes: where every lane does).
+#[inline(always)]
+pub(crate) fn exp_in_table_range<L: Lane>(x: L) -> L::Mask {
+    L::both(x.gt(L::splat(-708.0)), || x.lt(L::splat(709.0)))
+}
+
+/// The arithmetic of [`exp`]'s table path, on one value or on lanes:
+/// x 64/ln2 rounded by adding [`ROUND_SHIFT`] (`shifted`, whose low bits hold
+/// the integer), and e^r - 1 of the remainder r, scaled and added to 1 only
+/// after [`exp_scale`] so that the sum rounds once.
+#[inline(always)]
+pub(crate) fn exp_reduced<L: Lane>(x: L) -> (L, L) {
     let shifted = x * INV_LN2_64 + ROUND_SHIFT;
-    let n = shifted.to_bits() as i64 as i32; // low 32 bits: round(x 64/ln2)
     let kd = shifted - ROUND_SHIFT;
     let r = (x - kd * LN2_64_HI) - kd * LN2_64_LO;
-    // e^r - 1, added to 1 only after scaling so that the sum rounds once.
-    let expm1 = r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0)))));
-    let j = (n & 63) as usize;
-    let k = i64::from(n >> 6);
-    let scale = f64::from_bits((TWO_POW_J_64[j].to_bits() as i64 + (k << 52)) as u64);
-    scale + scale * expm1
+    let series = r * (r * (r * (r * (r * (1.0 / 120.0) + 1.0 / 24.0) + 1.0 / 6.0) + 0.5) + 1.0);
+    (shifted, series)
+}
+
+/// 2^k 2^(j/64) for n = 64 k + j in the low bits of `shifted_bits` (the
+/// bits of [`exp_reduced`]'s `shifted`): the table entry with k added to its
+/// exponent (only k's low 12 bits reach the exponent field).
+#[inline(always)]
+pub(crate) fn exp_scale(shifted_bits: u64) -> f64 {
+    f64::from_bits(TWO_POW_J_64[(shifted_bits & 63) as usize].to_bits().wrapping_add((shifted_bits >> 6) << 52))
 }
 
 /// 1/(k+1)! for k = 0..18: the Taylor coefficients of phi_1.

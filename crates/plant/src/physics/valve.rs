@@ -20,10 +20,10 @@ pub fn dead_band(spool: f64, p: &Params) -> f64 {
 /// [`dead_band`] on one copy or on lanes, given the band's edges.
 #[inline(always)]
 pub(crate) fn dead_band_lanes<L: Lane>(spool: L, positive_edge: L, negative_edge: L) -> L {
-    L::select(
+    L::pick(
         spool.ge(positive_edge),
-        spool - positive_edge,
-        L::select(spool.le(negative_edge), spool - negative_edge, L::splat(0.0)),
+        || spool - positive_edge,
+        || L::select(spool.le(negative_edge), spool - negative_edge, L::splat(0.0)),
     )
 }
 

@@ -7,6 +7,7 @@
 //! The Python single and vector environments both step this type, so the
 //! same seed and actions give the same trajectory in either.
 
+pub mod batch;
 mod config;
 mod observation;
 mod randomization;
@@ -26,7 +27,7 @@ pub use snapshot::MAGIC as SNAPSHOT_MAGIC;
 pub use termination::Termination;
 
 use crate::closed_loop::metrics::CycleMetrics;
-use crate::closed_loop::sim::{ClosedLoop, SimConfig, Trajectory};
+use crate::closed_loop::sim::{ClosedLoop, SimConfig, TickReport, Trajectory};
 use crate::control::{AnyController, BacksteppingGains};
 use crate::error::{Error, Result};
 use crate::physics::params::Params;
@@ -56,6 +57,19 @@ pub struct StepOutcome {
     pub reference: f64,
     pub command: f64,
     pub spool: f64,
+}
+
+/// A step between its ticks: see [`Task::step_recorded`] and [`batch`].
+struct StepInProgress {
+    outcome: StepOutcome,
+    /// The residual added to the baseline command on every tick \[valve units\].
+    residual: f64,
+    squared_error_mm: f64,
+    ticks: u32,
+    /// The period of the cycle the step started in \[s\].
+    cycle_period: f64,
+    /// No more ticks: the decimation reached, a failure or the lift bound.
+    done: bool,
 }
 
 /// An episode built but not started: see [`Task::next_episode`].
@@ -215,6 +229,17 @@ impl Task {
 
     /// [`Task::step`], recording every tick into `recorder` if given.
     pub fn step_recorded(&mut self, action: &[f64], mut recorder: Option<&mut Trajectory>) -> Result<StepOutcome> {
+        let mut step = self.begin_step(action)?;
+        while !step.done {
+            let report = self.sim.tick(step.residual);
+            self.absorb_tick(&mut step, report, recorder.as_deref_mut());
+        }
+        Ok(self.finish_step(step))
+    }
+
+    /// A step's start: the action checked and applied (gains now, the
+    /// residual over the step's ticks).
+    fn begin_step(&mut self, action: &[f64]) -> Result<StepInProgress> {
         self.check_action(action)?;
         let clipped = |a: f64| a.clamp(-1.0, 1.0);
         let mode = self.config.action_mode;
@@ -226,9 +251,8 @@ impl Task {
             }
             self.apply_gains()?;
         }
-        let residual = residual_action * self.config.residual_scale;
         let w = self.config.reward;
-        let mut outcome = StepOutcome {
+        let outcome = StepOutcome {
             reward: 0.0,
             tracking: 0.0,
             effort: -w.effort * residual_action * residual_action,
@@ -243,40 +267,62 @@ impl Task {
             command: 0.0,
             spool: self.sim.spool(),
         };
-        let mut squared_error_mm = 0.0;
-        let mut ticks = 0;
-        let bound = self.config.max_lift_error_mm * MM;
-        let cycle_period = self.sim.schedule().cycle_at(self.sim.time()).spec.period();
-        for _ in 0..self.config.decimation {
-            let report = match self.sim.tick(residual) {
-                Ok(report) => report,
-                Err(e) => {
-                    outcome.terminated = Some(Termination::NumericalFailure(e.to_string()));
-                    break;
-                }
-            };
-            ticks += 1;
-            if let Some(recorder) = recorder.as_deref_mut() {
-                recorder.record(&report);
+        Ok(StepInProgress {
+            outcome,
+            residual: residual_action * self.config.residual_scale,
+            squared_error_mm: 0.0,
+            ticks: 0,
+            cycle_period: self.sim.schedule().cycle_at(self.sim.time()).spec.period(),
+            done: self.config.decimation == 0,
+        })
+    }
+
+    /// One tick of the step in progress: its error, landings and the
+    /// step's end (the decimation reached, a failure or the lift bound).
+    fn absorb_tick(
+        &mut self,
+        step: &mut StepInProgress,
+        report: Result<TickReport>,
+        recorder: Option<&mut Trajectory>,
+    ) {
+        let w = self.config.reward;
+        let outcome = &mut step.outcome;
+        let report = match report {
+            Ok(report) => report,
+            Err(e) => {
+                outcome.terminated = Some(Termination::NumericalFailure(e.to_string()));
+                step.done = true;
+                return;
             }
-            let error = report.state.lift - report.reference;
-            squared_error_mm += (error / MM) * (error / MM);
-            if let Some(v) = report.landing {
-                outcome.seating -= w.seating * v * v;
-                outcome.cost += reward::landing_cost(v, self.config.landing_speed_limit);
-            }
-            self.readings = report.readings;
-            self.baseline_command = report.baseline_command;
-            (outcome.lift, outcome.reference, outcome.command) = (report.state.lift, report.reference, report.command);
-            outcome.spool = self.sim.spool();
-            if let Some(cycle) = report.completed_cycle {
-                outcome.completed_cycle = Some(cycle);
-            }
-            if error.abs() > bound {
-                outcome.terminated = Some(Termination::LiftError);
-                break;
-            }
+        };
+        step.ticks += 1;
+        if let Some(recorder) = recorder {
+            recorder.record(&report);
         }
+        let error = report.state.lift - report.reference;
+        step.squared_error_mm += (error / MM) * (error / MM);
+        if let Some(v) = report.landing {
+            outcome.seating -= w.seating * v * v;
+            outcome.cost += reward::landing_cost(v, self.config.landing_speed_limit);
+        }
+        self.readings = report.readings;
+        self.baseline_command = report.baseline_command;
+        (outcome.lift, outcome.reference, outcome.command) = (report.state.lift, report.reference, report.command);
+        outcome.spool = self.sim.spool();
+        if let Some(cycle) = report.completed_cycle {
+            outcome.completed_cycle = Some(cycle);
+        }
+        if error.abs() > self.config.max_lift_error_mm * MM {
+            outcome.terminated = Some(Termination::LiftError);
+            step.done = true;
+        }
+        step.done |= u64::from(step.ticks) >= self.config.decimation;
+    }
+
+    /// The step's end: its reward, termination, truncation and observation.
+    fn finish_step(&mut self, step: StepInProgress) -> StepOutcome {
+        let StepInProgress { mut outcome, squared_error_mm, ticks, cycle_period, .. } = step;
+        let w = self.config.reward;
         outcome.tracking =
             reward::tracking(&w, self.config.tracking_normalization, squared_error_mm, ticks, cycle_period);
         outcome.reward = outcome.tracking + outcome.effort + outcome.seating;
@@ -295,7 +341,7 @@ impl Task {
         if !matches!(outcome.terminated, Some(Termination::NumericalFailure(_))) {
             self.write_observation();
         }
-        Ok(outcome)
+        outcome
     }
 
     fn write_observation(&mut self) {

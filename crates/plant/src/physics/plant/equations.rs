@@ -123,7 +123,7 @@ pub(crate) fn orifice_slope<L: Lane>(m: &impl Coefficients<L>, dp: L) -> L {
 /// The drop across the open valve, eq. (6) with s(x_v) of eq. (11).
 #[inline(always)]
 pub(crate) fn valve_drop<L: Lane>(m: &impl Coefficients<L>, x_v: L, p_c: L) -> L {
-    L::select(x_v.ge(c(0.0)), m.p_h() - p_c, p_c - m.p_l())
+    L::pick(x_v.ge(c(0.0)), || m.p_h() - p_c, || p_c - m.p_l())
 }
 
 /// [`Model::valve_flow`], eq. (6).
@@ -188,8 +188,9 @@ pub(crate) fn net_force<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, fr
 #[inline(always)]
 pub(crate) fn held_by_stop<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, force: L) -> L::Mask {
     let zero = c::<L>(0.0);
-    (s.lift.le(zero) & s.velocity.le(zero) & force.le(zero))
-        | (s.lift.ge(m.stroke_end()) & s.velocity.ge(zero) & force.ge(zero))
+    let on_seat = || L::both(s.lift.le(zero), || L::both(s.velocity.le(zero), || force.le(zero)));
+    let at_stroke_end = || L::both(s.lift.ge(m.stroke_end()), || L::both(s.velocity.ge(zero), || force.ge(zero)));
+    L::either(on_seat(), at_stroke_end)
 }
 
 /// [`Model::chamber_b_rate`], eqs. (2), (5), (8).
@@ -305,7 +306,7 @@ pub(crate) fn rhs<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, x_v: L) 
     let lift_rate = L::select(held, zero, v);
     let [p_b_rate, p_c_rate, p_d_rate] = pressure_rates(m, s, lift_rate, x_v);
     let p_min = m.p_min();
-    let floor = |pressure: L, rate: L| L::select(pressure.le(p_min) & rate.lt(zero), zero, rate);
+    let floor = |pressure: L, rate: L| L::select(L::both(pressure.le(p_min), || rate.lt(zero)), zero, rate);
     PlantState {
         lift: lift_rate,
         velocity: L::select(held, zero, force * m.inv_m()),

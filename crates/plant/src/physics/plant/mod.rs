@@ -288,4 +288,4 @@ pub fn plant_rhs(s: &PlantState, x_v: f64, model: &Model) -> PlantState {
 mod equations;
 mod substep;
 pub(crate) use equations::ModelLanes;
-pub(crate) use substep::{project_onto_stops, HeldSubsteps, PlantOverSubstep, MAX_PIECE_BOUNDS};
+pub(crate) use substep::{project_onto_stops, HeldSubsteps, PlantOverSubstep, SpoolOverSubstep, MAX_PIECE_BOUNDS};

@@ -4,33 +4,62 @@
 
 use super::equations::{self, Coefficients};
 use super::{Model, PlantState, STATE_DIM};
-use crate::physics::lanes::Lane;
+use crate::physics::lanes::{F64x4, Lane, LANES};
 use crate::physics::ode::{Arrow, Method, OdeSystem};
 use crate::physics::params::Params;
 use crate::physics::valve::dead_band_lanes;
 
-/// The plant over one integration substep, with the free spool motion given
-/// at the substep's start, middle and end (exact samples of the linear spool
-/// dynamics), interpolated quadratically in between, held at the spool stops
-/// and passed through the dead band (eq. 13) to give the real opening. Of
-/// one plant, or of several on lanes (`C` = [`super::ModelLanes`]).
-pub(crate) struct PlantOverSubstep<'a, C = Model, L = f64> {
-    model: &'a C,
+/// The spool's free motion over one integration substep, given at the
+/// substep's start, middle and end (exact samples of the linear spool
+/// dynamics) and interpolated quadratically in between: of one plant, or of
+/// several on lanes.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct SpoolOverSubstep<L = f64> {
     t0: L,
     inv_h: L,
     /// Coefficients (A, B, C) of the spool interpolant A s^2 + B s + C, s = (t - t0)/h.
     spool: (L, L, L),
 }
 
+impl<L: Lane> SpoolOverSubstep<L> {
+    /// The substep \[t0, t0 + h\] with the free spool position at its start,
+    /// middle and end.
+    #[inline]
+    pub(crate) fn new(t0: L, h: L, spool: [L; 3]) -> Self {
+        let [a, m, b] = spool;
+        Self { t0, inv_h: L::splat(1.0) / h, spool: (a * 2.0 - m * 4.0 + b * 2.0, -a * 3.0 + m * 4.0 - b, a) }
+    }
+}
+
+impl SpoolOverSubstep<F64x4> {
+    /// The motions of [`LANES`] substeps, lane i from `motions[i]`.
+    #[inline]
+    pub(crate) fn gather(motions: [SpoolOverSubstep; LANES]) -> Self {
+        let lanes = |part: fn(&SpoolOverSubstep) -> f64| F64x4::from_array(motions.map(|m| part(&m)));
+        Self {
+            t0: lanes(|m| m.t0),
+            inv_h: lanes(|m| m.inv_h),
+            spool: (lanes(|m| m.spool.0), lanes(|m| m.spool.1), lanes(|m| m.spool.2)),
+        }
+    }
+}
+
+/// The plant over one integration substep: its spool's motion, held at the
+/// spool stops and passed through the dead band (eq. 13) to give the real
+/// opening. Of one plant, or of several on lanes (`C` = [`super::ModelLanes`]).
+pub(crate) struct PlantOverSubstep<'a, C = Model, L = f64> {
+    model: &'a C,
+    motion: SpoolOverSubstep<L>,
+}
+
 /// Most split points a substep can have: two roots at each of four levels.
 pub(crate) const MAX_PIECE_BOUNDS: usize = 10;
 
 impl<'a, C: Coefficients<L>, L: Lane> PlantOverSubstep<'a, C, L> {
-    /// The substep \[t0, t0 + h\] with the free spool position at its start,
-    /// middle and end.
-    pub(crate) fn new(model: &'a C, t0: L, h: L, spool: [L; 3]) -> Self {
-        let [a, m, b] = spool;
-        Self { model, t0, inv_h: L::splat(1.0) / h, spool: (a * 2.0 - m * 4.0 + b * 2.0, -a * 3.0 + m * 4.0 - b, a) }
+    /// The plant `model` over the substep of `motion`.
+    #[inline]
+    pub(crate) fn new(model: &'a C, motion: SpoolOverSubstep<L>) -> Self {
+        Self { model, motion }
     }
 
     #[inline]
@@ -42,14 +71,14 @@ impl<'a, C: Coefficients<L>, L: Lane> PlantOverSubstep<'a, C, L> {
     /// the dead band, where the opening does not follow the spool).
     #[inline]
     fn opening_and_rate_at(&self, t: L) -> (L, L) {
-        let (qa, qb, qc) = self.spool;
+        let SpoolOverSubstep { t0, inv_h, spool: (qa, qb, qc) } = self.motion;
         let m = self.model;
-        let s = (t - self.t0) * self.inv_h;
+        let s = (t - t0) * inv_h;
         let limit = m.spool_limit();
         let spool = (qa * s + qb) * s + qc;
         let opening = dead_band_lanes(spool.clamp(-limit, limit), m.dead_band_pos(), m.dead_band_neg());
-        let moving = spool.abs().lt(limit) & !opening.eq(L::splat(0.0));
-        (opening, L::select(moving, (qa * 2.0 * s + qb) * self.inv_h, L::splat(0.0)))
+        let moving = L::both(spool.abs().lt(limit), || !opening.eq(L::splat(0.0)));
+        (opening, L::select(moving, (qa * 2.0 * s + qb) * inv_h, L::splat(0.0)))
     }
 }
 
@@ -60,7 +89,7 @@ impl PlantOverSubstep<'_> {
     /// between them is integrated separately. Returns the count of entries.
     #[inline]
     pub(crate) fn smooth_pieces(&self, bounds: &mut [f64; MAX_PIECE_BOUNDS]) -> usize {
-        let (qa, qb, qc) = self.spool;
+        let (qa, qb, qc) = self.motion.spool;
         let p = self.model.params();
         let mut n = 1;
         bounds[0] = 0.0;
@@ -155,7 +184,7 @@ impl PlantOverSubstep<'_> {
 /// (seated, B and D move by pascals within a tick, so their port slope J does
 /// not change; a step x + w f keeps the exact equilibrium f = 0 for any w),
 /// and the last state found held, so it is not checked twice.
-#[derive(Default)]
+#[derive(Default, Clone)]
 pub(crate) struct HeldSubsteps {
     port_weights: Option<[f64; 2]>,
     last_held: Option<PlantState>,
