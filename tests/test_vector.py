@@ -19,9 +19,11 @@ RANDOMIZED = {"scenario": "random", "randomize": fvvha_gym.DEFAULT_RANDOMIZATION
 STEP_LIMIT = 150
 
 
-def single_next_step_rollout(seed: int, actions: np.ndarray, **kwargs: Any) -> dict[str, np.ndarray]:
+def single_next_step_rollout(
+    seed: int, actions: np.ndarray, env_id: str = "fvvha_gym/ValveLift-v1", **kwargs: Any
+) -> dict[str, np.ndarray]:
     """One single environment stepped with Gymnasium's NEXT_STEP autoreset done by hand."""
-    env = gym.make("fvvha_gym/ValveLift-v1", max_episode_steps=STEP_LIMIT, **kwargs)
+    env = gym.make(env_id, max_episode_steps=STEP_LIMIT, **kwargs)
     obs, _ = env.reset(seed=seed)
     out: dict[str, list[Any]] = {"obs": [obs], "reward": [], "terminated": [], "truncated": []}
     needs_reset = False
@@ -45,10 +47,13 @@ def test_make_vec_returns_the_rust_batch_with_autoreset_metadata() -> None:
     assert vec.action_space.shape == (64, 1)
 
 
-def test_vector_copies_step_exactly_like_single_environments(rng: np.random.Generator) -> None:
-    n, steps, seed = 4, 400, 21
+# -v1 ticks each copy alone (RK4); -v2's copies are stepped together, their
+# plants' ROS2 substeps four to a SIMD instruction.
+@pytest.mark.parametrize("env_id", ["fvvha_gym/ValveLift-v1", "fvvha_gym/ValveLift-v2"])
+def test_vector_copies_step_exactly_like_single_environments(env_id: str, rng: np.random.Generator) -> None:
+    n, steps, seed = 6, 400, 21
     actions = rng.uniform(-1, 1, (steps, n, 1))
-    vec = gym.make_vec("fvvha_gym/ValveLift-v1", num_envs=n, max_episode_steps=STEP_LIMIT, **RANDOMIZED)
+    vec = gym.make_vec(env_id, num_envs=n, max_episode_steps=STEP_LIMIT, **RANDOMIZED)
     obs, _ = vec.reset(seed=seed)
     got: dict[str, list[Any]] = {"obs": [obs], "reward": [], "terminated": [], "truncated": []}
     for a in actions:
@@ -58,7 +63,7 @@ def test_vector_copies_step_exactly_like_single_environments(rng: np.random.Gene
     stacked = {key: np.array(value) for key, value in got.items()}
     assert stacked["truncated"].sum() >= n * 2, "the rollout crosses several episode ends"
     for i in range(n):
-        single = single_next_step_rollout(seed + i, actions[:, i], **RANDOMIZED)
+        single = single_next_step_rollout(seed + i, actions[:, i], env_id, **RANDOMIZED)
         for key in single:
             np.testing.assert_array_equal(stacked[key][:, i], single[key], err_msg=f"env {i}, {key}")
 
@@ -106,11 +111,12 @@ def test_cycle_metrics_arrive_as_masked_arrays() -> None:
     assert (info["cycle"]["max_abs_error"] < 3.1e-3).all() and info["cycle"]["_rms_error"].all()
 
 
-def test_thread_count_does_not_change_results_and_copies_get_their_own_plants() -> None:
+@pytest.mark.parametrize("env_id", ["fvvha_gym/ValveLift-v1", "fvvha_gym/ValveLift-v2"])
+def test_thread_count_does_not_change_results_and_copies_get_their_own_plants(env_id: str) -> None:
     n = 12  # batches below 4 environments per thread run on the calling thread
     results = []
     for threads in (1, 2):
-        vec = fvvha_gym.ValveLiftVectorEnv(num_envs=n, num_threads=threads, **RANDOMIZED)
+        vec = gym.make_vec(env_id, num_envs=n, num_threads=threads, **RANDOMIZED)
         assert vec.num_threads == threads
         vec.reset(seed=4)
         masses = [p["m"] for p in vec.true_params]

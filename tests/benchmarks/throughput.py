@@ -7,7 +7,11 @@ Measures, in one run: the single environment through ``gymnasium.make``
 64 also on one thread, for the two-thread speedup), Gymnasium's
 ``SyncVectorEnv`` over as many single environments, and the plain NumPy
 implementation of the same plant and BIF step (tests/numpy_reference.py).
-One env step = 10 control ticks of 20 us.
+One env step = 10 control ticks of 20 us. Then the integrators at 64
+copies, in alternating runs (median of 5): the ``-v1`` vector env (RK4 x8)
+against the ``-v2`` one (ROS2 x2, the Rust vector env stepping its copies
+together with their plants on SIMD lanes), and ``-v2``'s against a
+``SyncVectorEnv`` of ``-v2`` single envs.
 """
 
 from __future__ import annotations
@@ -56,15 +60,15 @@ def single_env(seconds: float) -> float:
     return rate(step, 1, seconds)
 
 
-def rust_vector(n: int, seconds: float, threads: int | None = None) -> float:
-    vec = gym.make_vec(ENV_ID, num_envs=n, num_threads=threads)
+def rust_vector(n: int, seconds: float, threads: int | None = None, env_id: str = ENV_ID) -> float:
+    vec = gym.make_vec(env_id, num_envs=n, num_threads=threads)
     vec.reset(seed=0)
     actions = np.zeros((n, 1), np.float32)
     return rate(lambda: vec.step(actions), n, seconds)
 
 
-def sync_vector(n: int, seconds: float) -> float:
-    vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync")
+def sync_vector(n: int, seconds: float, env_id: str = ENV_ID) -> float:
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync")
     vec.reset(seed=0)
     actions = np.zeros((n, 1), np.float32)
     return rate(lambda: vec.step(actions), n, seconds)
@@ -106,6 +110,25 @@ def main() -> None:
     ratios = [rust_vector(1, s / 2) / single_env(s / 2) for _ in range(7)]
     print(f"vector env with 1 copy: {statistics.median(ratios):.2f}x the single env (median of 7 alternating pairs, "
           f"{min(ratios):.2f}-{max(ratios):.2f})")
+    integrators(s)
+
+
+def integrators(seconds: float) -> None:
+    """The -v1 and -v2 vector envs and -v2's SyncVectorEnv at 64 copies, alternating."""
+    v1, v2 = "fvvha_gym/ValveLiftRandomized-v1", "fvvha_gym/ValveLiftRandomized-v2"
+    runs: dict[str, list[float]] = {"-v1 vector env": [], "-v2 vector env": [], "-v2 SyncVectorEnv": []}
+    for _ in range(5):
+        runs["-v1 vector env"].append(rust_vector(64, seconds / 2, env_id=v1))
+        runs["-v2 vector env"].append(rust_vector(64, seconds / 2, env_id=v2))
+        runs["-v2 SyncVectorEnv"].append(sync_vector(64, seconds / 2, env_id=v2))
+    median = {what: statistics.median(rates) for what, rates in runs.items()}
+    print("\nrandomized plants, 64 copies (median of 5 alternating runs):")
+    print("| what | env steps/s | range |")
+    print("|---|---:|---:|")
+    for what, rates in runs.items():
+        print(f"| {what} | {median[what]:,.0f} | {min(rates):,.0f}-{max(rates):,.0f} |")
+    print(f"-v2 vector env: {median['-v2 vector env'] / median['-v1 vector env']:.2f}x the -v1 vector env, "
+          f"{median['-v2 vector env'] / median['-v2 SyncVectorEnv']:.1f}x its SyncVectorEnv")
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@
 //! `*_batch64`: 64 loops ticked together (`tick_batch`, whole ROS2 substeps
 //! on SIMD lanes), their cycles staggered so that some sit on the seat while
 //! others move, as in a vector env; one iteration ticks all 64, and the
-//! throughput counts loop-ticks. Reports ticks per second; the performance
+//! throughput counts loop-ticks. `*_each64`: the same 64 loops ticked one
+//! after the other, the same work without the lanes. Reports ticks per second; the performance
 //! table of docs/performance.md comes from this benchmark.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -96,10 +97,18 @@ fn bench_ticks(c: &mut Criterion) {
                 sim
             })
             .collect();
+        let mut each = loops.clone();
         let (residuals, active, mut reports) = ([0.0; COPIES], [true; COPIES], vec![None; COPIES]);
         let mut scratch = BatchScratch::default();
         group.bench_function(name, |b| {
             b.iter(|| black_box(tick_batch(&mut loops, &residuals, &active, &mut reports, &mut scratch)));
+        });
+        group.bench_function(name.replace("batch", "each"), |b| {
+            b.iter(|| {
+                for sim in each.iter_mut() {
+                    black_box(sim.tick(0.0).expect("finite"));
+                }
+            })
         });
     }
     group.finish();

@@ -4,7 +4,8 @@
 use std::collections::BTreeMap;
 
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
-use fvvha_plant::task::{Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
+use fvvha_plant::task::batch::StepScratch;
+use fvvha_plant::task::{StepOutcome, Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
 use fvvha_plant::{Error, Task, TaskConfig};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
@@ -46,6 +47,8 @@ pub(crate) struct TaskBatch {
     /// The actions of a step as f64, kept between steps (num_envs x action_dim).
     actions: Vec<f64>,
     outputs: Outputs,
+    /// What each thread's share of the tasks keeps during a step, reused.
+    scratch: Vec<StepScratch>,
 }
 
 /// The arrays `step_into` writes in place, created once per batch.
@@ -390,6 +393,7 @@ impl TaskBatch {
             ended: vec![false; n],
             actions: vec![0.0; n * action_dim],
             outputs: Outputs::new(py, n, obs_dim),
+            scratch: Vec::new(),
             tasks,
             autoreset,
             num_threads,
@@ -464,11 +468,7 @@ impl TaskBatch {
         }
         let action_dim = self.tasks[0].action_dim();
         let actions = &self.actions;
-        let results = for_each(py, &mut self.tasks, &mut self.ended, self.pool.as_ref(), |i, task, ended| {
-            if restarting[i] || *ended {
-                return Ok(None);
-            }
-            let outcome = task.step(&actions[i * action_dim..(i + 1) * action_dim])?;
+        let autoreset_task = |task: &mut Task, ended: &mut bool, outcome: StepOutcome| -> Result<_, Error> {
             let done = outcome.terminated.is_some() || outcome.truncated;
             let mut final_obs = None;
             if done && autoreset == Autoreset::SameStep {
@@ -478,15 +478,42 @@ impl TaskBatch {
                 *ended = true;
             }
             Ok(Some((outcome, final_obs)))
+        };
+        // Each thread steps one contiguous share of the tasks together
+        // (`Task::step_batch`: their plants share SIMD lanes).
+        let step_share = |offset: usize, tasks: &mut [Task], ended: &mut [bool], scratch: &mut StepScratch| {
+            let stepping: Vec<bool> = (0..tasks.len()).map(|k| !(restarting[offset + k] || ended[k])).collect();
+            let action_of = |k: usize| &actions[(offset + k) * action_dim..(offset + k + 1) * action_dim];
+            let mut outcomes = Vec::with_capacity(tasks.len());
+            Task::step_batch(tasks, action_of, &stepping, &mut outcomes, scratch);
+            let shares = tasks.iter_mut().zip(ended.iter_mut()).zip(outcomes);
+            shares
+                .map(|((task, ended), outcome)| match outcome {
+                    None => Ok(None),
+                    Some(outcome) => autoreset_task(task, ended, outcome?),
+                })
+                .collect::<Result<Vec<_>, Error>>()
+        };
+        let n = self.tasks.len();
+        let pool = self.pool.as_ref().filter(|pool| n >= 4 * pool.current_num_threads());
+        let share = n.div_ceil(pool.map_or(1, |pool| pool.current_num_threads()));
+        self.scratch.resize_with(n.div_ceil(share), StepScratch::default);
+        let (tasks, ended, scratch) = (&mut self.tasks, &mut self.ended, &mut self.scratch);
+        let shares = detached(py, move || match pool {
+            Some(pool) => pool.install(|| {
+                let parts = tasks.par_chunks_mut(share).zip(ended.par_chunks_mut(share)).zip(scratch.par_iter_mut());
+                parts.enumerate().map(|(c, ((t, e), s))| step_share(c * share, t, e, s)).collect::<Result<Vec<_>, _>>()
+            }),
+            None => step_share(0, tasks, ended, &mut scratch[0]).map(|results| vec![results]),
         })?;
-        self.write_outputs(py, results)
+        self.write_outputs(py, shares.into_iter().flatten().collect())
     }
 
     /// Writes a step's results into the output arrays.
     fn write_outputs(
         &mut self,
         py: Python<'_>,
-        results: Vec<Option<(fvvha_plant::task::StepOutcome, Option<Vec<f32>>)>>,
+        results: Vec<Option<(StepOutcome, Option<Vec<f32>>)>>,
     ) -> PyResult<StepSummary> {
         let o = &self.outputs;
         let (obs, values, flags) = (o.obs.bind(py), o.values.bind(py), o.flags.bind(py));

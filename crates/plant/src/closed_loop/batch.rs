@@ -114,12 +114,11 @@ fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<
     let lane = |k: usize| group[k.min(group.len() - 1)];
     let loop_of = |k: usize| loops[lane(k).0].as_ref();
     let coefficients = ModelLanes::gather(std::array::from_fn(|k| &loop_of(k).model));
-    let across = |value: &dyn Fn(usize) -> f64| F64x4::from_array(std::array::from_fn(|k| value(k)));
+    let across = |value: &dyn Fn(usize) -> f64| F64x4::from_array(std::array::from_fn(value));
     let h = across(&|k| loop_of(k).substep_length());
     let motion = SpoolOverSubstep::gather(std::array::from_fn(|k| lane(k).1.motion));
     let x: [F64x4; STATE_DIM] = std::array::from_fn(|j| across(&|k| loop_of(k).state.to_array()[j]));
-    let ode = PlantOverSubstep::new(&coefficients, motion);
-    let next = ros2::step(&ode, F64x4::splat(0.0), &x, h).map(F64x4::to_array);
+    let next = ros2_on_lanes(&coefficients, motion, &x, h).map(F64x4::to_array);
     for (k, &(i, pieces)) in group.iter().enumerate() {
         let closed_loop = loops[i].as_mut();
         let h = closed_loop.substep_length();
@@ -128,4 +127,45 @@ fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<
         let end = closed_loop.settle_piece(&ode, 0.0, &before, h, next.map(|values| values[k]), &mut progress[i]);
         closed_loop.complete_substep(PlantState::from_array(&end), &mut progress[i]);
     }
+}
+
+/// ROS2 over one whole substep of the plants on lanes. Where the processor
+/// has AVX, the same operations run four lanes per instruction instead of
+/// two (the default x86-64 build has SSE2 only); the results are the same
+/// bits either way (IEEE operations, no fused multiply-add).
+#[inline(never)]
+fn ros2_on_lanes(
+    coefficients: &ModelLanes,
+    motion: SpoolOverSubstep<F64x4>,
+    x: &[F64x4; STATE_DIM],
+    h: F64x4,
+) -> [F64x4; STATE_DIM] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX, the only feature the function enables.
+        return unsafe { ros2_with_avx(coefficients, motion, x, h) };
+    }
+    ros2_step(coefficients, motion, x, h)
+}
+
+#[inline(always)]
+fn ros2_step(
+    coefficients: &ModelLanes,
+    motion: SpoolOverSubstep<F64x4>,
+    x: &[F64x4; STATE_DIM],
+    h: F64x4,
+) -> [F64x4; STATE_DIM] {
+    ros2::step(&PlantOverSubstep::new(coefficients, motion), F64x4::splat(0.0), x, h)
+}
+
+/// [`ros2_step`] compiled for AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn ros2_with_avx(
+    coefficients: &ModelLanes,
+    motion: SpoolOverSubstep<F64x4>,
+    x: &[F64x4; STATE_DIM],
+    h: F64x4,
+) -> [F64x4; STATE_DIM] {
+    ros2_step(coefficients, motion, x, h)
 }
