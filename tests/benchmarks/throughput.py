@@ -8,10 +8,11 @@ Measures, in one run: the single environment through ``gymnasium.make``
 ``SyncVectorEnv`` over as many single environments, and the plain NumPy
 implementation of the same plant and BIF step (tests/numpy_reference.py).
 One env step = 10 control ticks of 20 us. Then the integrators at 64
-copies, in alternating runs (median of 5): the ``-v1`` vector env (RK4 x8)
-against the ``-v2`` one (ROS2 x2, the Rust vector env stepping its copies
-together with their plants on SIMD lanes), and ``-v2``'s against a
-``SyncVectorEnv`` of ``-v2`` single envs.
+copies, in alternating runs (median of 5): the ``-v1`` vector env (RK4 x8),
+the same with ``integrator="ros2", substeps=2`` (the Rust vector env steps
+such copies together, their plants' ROS2 substeps on SIMD lanes), the
+``-v2`` vector env (ROS2 x2 and its costlier controller: noise, estimator,
+seat logic) and a ``SyncVectorEnv`` of ``-v2`` single envs.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 from pathlib import Path
 
 import gymnasium as gym
@@ -60,8 +62,8 @@ def single_env(seconds: float) -> float:
     return rate(step, 1, seconds)
 
 
-def rust_vector(n: int, seconds: float, threads: int | None = None, env_id: str = ENV_ID) -> float:
-    vec = gym.make_vec(env_id, num_envs=n, num_threads=threads)
+def rust_vector(n: int, seconds: float, threads: int | None = None, env_id: str = ENV_ID, **kwargs: Any) -> float:
+    vec = gym.make_vec(env_id, num_envs=n, num_threads=threads, **kwargs)
     vec.reset(seed=0)
     actions = np.zeros((n, 1), np.float32)
     return rate(lambda: vec.step(actions), n, seconds)
@@ -116,9 +118,15 @@ def main() -> None:
 def integrators(seconds: float) -> None:
     """The -v1 and -v2 vector envs and -v2's SyncVectorEnv at 64 copies, alternating."""
     v1, v2 = "fvvha_gym/ValveLiftRandomized-v1", "fvvha_gym/ValveLiftRandomized-v2"
-    runs: dict[str, list[float]] = {"-v1 vector env": [], "-v2 vector env": [], "-v2 SyncVectorEnv": []}
+    runs: dict[str, list[float]] = {
+        "-v1 vector env": [],
+        "-v1 vector env, ROS2 x2": [],
+        "-v2 vector env": [],
+        "-v2 SyncVectorEnv": [],
+    }
     for _ in range(5):
         runs["-v1 vector env"].append(rust_vector(64, seconds / 2, env_id=v1))
+        runs["-v1 vector env, ROS2 x2"].append(rust_vector(64, seconds / 2, env_id=v1, integrator="ros2", substeps=2))
         runs["-v2 vector env"].append(rust_vector(64, seconds / 2, env_id=v2))
         runs["-v2 SyncVectorEnv"].append(sync_vector(64, seconds / 2, env_id=v2))
     median = {what: statistics.median(rates) for what, rates in runs.items()}
@@ -127,7 +135,9 @@ def integrators(seconds: float) -> None:
     print("|---|---:|---:|")
     for what, rates in runs.items():
         print(f"| {what} | {median[what]:,.0f} | {min(rates):,.0f}-{max(rates):,.0f} |")
-    print(f"-v2 vector env: {median['-v2 vector env'] / median['-v1 vector env']:.2f}x the -v1 vector env, "
+    v1_rate = median["-v1 vector env"]
+    print(f"-v1 with ROS2 x2: {median['-v1 vector env, ROS2 x2'] / v1_rate:.2f}x the -v1 vector env; "
+          f"-v2 vector env: {median['-v2 vector env'] / v1_rate:.2f}x the -v1 vector env, "
           f"{median['-v2 vector env'] / median['-v2 SyncVectorEnv']:.1f}x its SyncVectorEnv")
 
 

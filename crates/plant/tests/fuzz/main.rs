@@ -33,11 +33,13 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
+use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
 use fvvha_plant::closed_loop::sim::MAX_SUBSTEPS;
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
 use fvvha_plant::physics::params::{FieldInfo, FIELDS, VALVE_PRESETS};
 use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::reference::CycleSpec;
+use fvvha_plant::task::batch::StepScratch;
 use fvvha_plant::task::{
     RewardWeights, Termination, TrackingNormalization, MAX_CYCLES, MAX_DECIMATION, MAX_SCHEDULE_CYCLES, OBS_BOUND,
     RPM_RANGE,
@@ -69,6 +71,8 @@ struct Tally {
     episodes_ended: AtomicU64,
     rejected_commands: AtomicU64,
     typed_errors: AtomicU64,
+    batched_ticks: AtomicU64,
+    batched_steps: AtomicU64,
     largest_allocation: AtomicU64,
     largest_growth: AtomicU64,
 }
@@ -91,6 +95,8 @@ static TALLY: Tally = Tally {
     episodes_ended: AtomicU64::new(0),
     rejected_commands: AtomicU64::new(0),
     typed_errors: AtomicU64::new(0),
+    batched_ticks: AtomicU64::new(0),
+    batched_steps: AtomicU64::new(0),
     largest_allocation: AtomicU64::new(0),
     largest_growth: AtomicU64::new(0),
 };
@@ -114,7 +120,7 @@ fn closed_loop_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
     let gains = if r.bit() { ControllerGains::matched() } else { ControllerGains::printed() };
     let nominal = if r.bit() { p } else { Params::default() };
     let config = SimConfig {
-        method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler]),
+        method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler, Method::Ros2]),
         substeps: decode_substeps(r),
         seed: r.u64(),
         sensors: decode_sensors(r),
@@ -141,12 +147,23 @@ fn closed_loop_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
     };
     check!(valid.is_ok(), "ClosedLoop::new accepted parameters validate rejects: {valid:?}");
     Tally::add(&TALLY.loops_built, 1);
+    // A quarter of the loops also run as two copies ticked together, which
+    // must report what the loop reports alone.
+    let mut twins = (r.u8() % 4 == 0).then(|| (vec![sim.clone(), sim.clone()], BatchScratch::default()));
     let mut ticks = 0;
     while ticks < budget {
         let (u, hold) = (decode_command(r), 1 + usize::from(r.u8() % 40));
         for _ in 0..hold.min(budget - ticks) {
             let before = sim.ticks();
-            match sim.tick(u) {
+            let result = sim.tick(u);
+            if let Some((twins, scratch)) = twins.as_mut() {
+                let mut reports = [None, None];
+                tick_batch(twins, &[u, u], &[true, true], &mut reports, scratch);
+                let expected = format!("{:?}", Some(&result));
+                check!(reports.iter().all(|got| format!("{:?}", got.as_ref()) == expected), "a batched tick differs");
+                Tally::add(&TALLY.batched_ticks, 2);
+            }
+            match result {
                 Ok(report) => {
                     ticks += 1;
                     let s = report.state;
@@ -241,7 +258,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         landing_speed_limit: if arbitrary && r.u8() == 0 { -number(r, 0.0, 1.0) } else { number(r, 0.0, 2.0) },
         params,
         max_lift_error_mm: number(r, 0.1, 20.0),
-        method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler]),
+        method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler, Method::Ros2]),
         substeps: if arbitrary { decode_substeps(r) } else { 1 + usize::from(r.u8() % 12) },
     };
     let heavy = config.substeps.max(1) as u64 * config.decimation.max(1);
@@ -253,13 +270,23 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         }
     };
     Tally::add(&TALLY.tasks_built, 1);
+    // A quarter of the tasks also run as two copies stepped together.
+    let mut twins = (r.u8() % 4 == 0).then(|| (vec![task.clone(), task.clone()], StepScratch::default()));
     // About 400 ticks of 8 substeps, at least one step.
     let steps = (3200 / heavy).clamp(1, 200) as usize;
     let dim = task.action_dim();
     for _ in 0..steps {
         let action: Vec<f64> = (0..dim).map(|_| decode_action(r)).collect();
         let before = task.observation().to_vec();
-        let outcome = match task.step(&action) {
+        let result = task.step(&action);
+        if let Some((twins, scratch)) = twins.as_mut() {
+            let mut outcomes = Vec::new();
+            Task::step_batch(twins, |_| &action, &[true, true], &mut outcomes, scratch);
+            let expected = format!("{:?}", Some(&result));
+            check!(outcomes.iter().all(|got| format!("{:?}", got.as_ref()) == expected), "a batched step differs");
+            Tally::add(&TALLY.batched_steps, 2);
+        }
+        let outcome = match result {
             Ok(outcome) => outcome,
             Err(Error::InvalidInput { name: "action", .. }) => {
                 check!(action.iter().any(|a| !a.is_finite()), "finite action {action:?} rejected");
@@ -289,7 +316,11 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         if outcome.terminated.is_some() || outcome.truncated {
             Tally::add(&TALLY.episodes_ended, 1);
             let seed = if r.bit() { Some(r.u64()) } else { None };
-            if task.reset(seed).is_err() {
+            let reset = task.reset(seed);
+            for twin in twins.iter_mut().flat_map(|(twins, _)| twins.iter_mut()) {
+                check!(format!("{:?}", twin.reset(seed)) == format!("{reset:?}"), "a twin's reset differs");
+            }
+            if reset.is_err() {
                 // Randomized fields drawn jointly can break a cross-field constraint: a typed error.
                 Tally::add(&TALLY.typed_errors, 1);
                 return Ok(());
@@ -371,7 +402,8 @@ fn arbitrary_parameters_configurations_and_commands_end_in_ok_or_a_typed_error()
     println!(
         "fuzz: {} cases in {:.1} s on {threads} threads (seed {seed}): {} valid parameter sets; \
          {} closed loops ran {} ticks ({} numerical failures); {} tasks ran {} steps ({} numerical failures, \
-         {} episode ends); {} non-finite commands or actions rejected; {} other typed errors; \
+         {} episode ends); {} loop-ticks and {} task steps batched, each as alone; \
+         {} non-finite commands or actions rejected; {} other typed errors; \
          largest allocation {} bytes, largest growth {} bytes; 0 panics",
         n(&t.cases),
         start.elapsed().as_secs_f64(),
@@ -383,6 +415,8 @@ fn arbitrary_parameters_configurations_and_commands_end_in_ok_or_a_typed_error()
         n(&t.task_steps),
         n(&t.task_failures),
         n(&t.episodes_ended),
+        n(&t.batched_ticks),
+        n(&t.batched_steps),
         n(&t.rejected_commands),
         n(&t.typed_errors),
         n(&t.largest_allocation),
