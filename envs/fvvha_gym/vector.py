@@ -116,7 +116,10 @@ class ValveLiftVectorEnv(VectorEnv):
     ``num_threads`` (None: every core); ``params_per_env`` (a list with one
     parameter file or mapping per copy: each copy its own nominal plant);
     and every keyword argument of the single environment. Each copy draws
-    its own randomized true plant from its own seed.
+    its own randomized true plant from its own seed. Each thread steps its
+    share of the copies together (with ``integrator="ros2"``, the ``-v2``
+    default, their plants' moving substeps four to a SIMD instruction); a
+    copy's trajectory is bit for bit that of a single environment.
 
     ``autoreset_mode``: Gymnasium's ``NEXT_STEP`` (default: the step after
     an episode ended returns the reset observation, reward 0 and no
