@@ -3,7 +3,7 @@
 //! Where several loops integrate a whole substep of the full plant by the
 //! Rosenbrock method, four at a time share each SIMD instruction: their
 //! states, spool samples and constants are gathered into lanes
-//! (structure of arrays, [`ModelLanes`]), stepped by the same
+//! (structure of arrays, `ModelLanes`), stepped by the same
 //! [`ros2::step`] on [`F64x4`], and scattered back. The held-valve substeps,
 //! substeps split at a spool stop or dead-band edge, the seat contact and
 //! other methods take the single-loop path. Every lane computes the bits its
