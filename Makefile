@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 
 # The main job: a short training of a residual agent on -v2 and the report of
 # its measured change against BIF and BIF+ILC on -v2, tracking and seating.
-# About 9.5 min from a fresh clone (6 of them the set-up), 3.5 min after.
+# About 8 min from a fresh clone (6 of them the set-up), 2 min after.
 DEMO ?= runs/demo
 demo:
 	@echo "== demo 1/3: set-up (about 6 min from a fresh clone, under a minute once done)"
