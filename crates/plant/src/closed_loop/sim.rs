@@ -233,8 +233,7 @@ impl<C: Controller> ClosedLoop<C> {
         let command = (baseline + residual).clamp(-self.model.params().spool_limit, self.model.params().spool_limit);
         if !command.is_finite() {
             let state = format!("controller returned a non-finite command {baseline} from readings {readings:?}");
-            self.failure = Some((self.tick, self.time(), state.clone()));
-            return Err(Error::NumericalFailure { tick: self.tick, time: self.time(), state });
+            return Err(self.fail(state));
         }
         self.controller.applied(command);
         self.valve.push_command(command);
@@ -315,7 +314,7 @@ impl<C: Controller> ClosedLoop<C> {
     /// The tick's end: the failure check, the clock, the cycle's metrics.
     pub(crate) fn finish_tick(&mut self, start: TickStart, progress: &TickProgress) -> Result<TickReport> {
         if !self.state.is_finite() {
-            return self.fail(format!("non-finite plant state {:?}", self.state));
+            return Err(self.fail(format!("non-finite plant state {:?}", self.state)));
         }
         let TickStart { readings, baseline, command } = start;
         let landing = progress.landing;
@@ -344,9 +343,10 @@ impl<C: Controller> ClosedLoop<C> {
         })
     }
 
-    fn fail(&mut self, state: String) -> Result<TickReport> {
+    /// Stops the loop: this and every further tick report the failure.
+    fn fail(&mut self, state: String) -> Error {
         self.failure = Some((self.tick, self.time(), state.clone()));
-        Err(Error::NumericalFailure { tick: self.tick, time: self.time(), state })
+        Error::NumericalFailure { tick: self.tick, time: self.time(), state }
     }
 
     /// Runs `ticks` ticks without residual, optionally recording, and returns
