@@ -24,7 +24,7 @@ demo:
 # Regenerates agents/results/report.{json,md} and its figures from the shipped agents: the -v2
 # configurations with all their seeds (agents/results/v2, trained by `make sweep`) and the
 # residual-scale run, then the -v1 and the -v0 agents, each in a section of their own on their
-# own plant. About 35 min on 2 cores.
+# own plant. Its measured time on 2 cores: docs/agents-results.md, "Compute".
 report: develop
 	$(PY) -m agents.evaluate --agent residual=agents/results/v2/residual --agent gains=agents/results/v2/gains \
 		--agent residual-ilc=agents/results/v2/residual-ilc --agent residual-scale2=agents/results/v2-scale/residual-scale2 \
@@ -35,7 +35,8 @@ report: develop
 		--output agents/results
 
 # Trains the shipped -v2 set: 3 configurations x 3 seeds as Ray Tune trials, 2 at a time on
-# 2 cores (about 95 min), then the residual at twice the scale (seed 0, 20 min).
+# 2 cores, then the residual at twice the scale (seed 0); the measured time of each run and
+# of the whole sweep: docs/agents-results.md, "Compute".
 # SWEEP_ARGS=--resume continues an interrupted sweep. The -v1 set (agents/results/v1) came from
 # the same command with the *-v1 configurations at 150 000 steps.
 SWEEP_ARGS ?=
@@ -97,8 +98,8 @@ test-rust:
 test-python: develop
 	$(PY) -m pytest -q -n auto --dist loadfile --durations=25
 
-# For the edit loop, a few minutes: the Rust unit tests and the Python tests
-# not marked slow (CI runs everything: `make test`).
+# For the edit loop, about 1.5 min once built: the Rust unit tests and the Python
+# tests not marked slow (CI runs everything: `make test`).
 test-quick: develop
 	$(CARGO) test --workspace --locked --lib
 	$(PY) -m pytest -q -n auto --dist loadfile -m "not slow"

@@ -6,7 +6,7 @@ BIF+ILC) on the same scenarios with the same seeds, and writes a report folder.
 
 An agent is a run folder (its model selected on validation, ``best/``, where
 it has one) or a model file, or a configuration's folder whose subfolders are
-its runs (one per training seed), as ``agents.sweep`` writes them. Agents trained on another plant (the ``-v0`` ids) are evaluated on
+its runs (one per training seed), as ``agents.sweep`` writes them. Agents trained on another plant (the ``-v0`` and ``-v1`` ids) are evaluated on
 their own, with the analytic controllers on that plant, in a section of their
 own. Writes ``report.json`` (one row per controller and evaluation set, over
 all its seeds), ``report_seeds.json`` (one row per training seed),
@@ -29,7 +29,7 @@ from typing import Any
 
 import torch
 
-from fvvha_gym import NativePolicy
+from fvvha_gym import DEFAULT_ENV_ID, NativePolicy
 from fvvha_gym.agents import RUN_FILE, load, run_folder_of
 
 from .aggregate import aggregate_row, paired_comparisons, summary_lines, target_lines, targets
@@ -39,11 +39,6 @@ from .evaluation import ANALYTIC, EVALUATION_SETS, Controller, Evaluation, evalu
 from .validation import shipped_model
 from .report import SEED_ROW_KEYS, markdown, plot_rms, plot_seed_strip, plot_traces, write_json
 
-
-#: The environment of an evaluation without agents.
-DEFAULT_ENV = "fvvha_gym/ValveLift-v2"
-#: The exported policy beside each model.
-POLICY_FILE = "policy.safetensors"
 #: The exported policy beside each model.
 POLICY_FILE = "policy.safetensors"
 
@@ -55,7 +50,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--sets", nargs="*", default=list(EVALUATION_SETS), help=f"evaluation sets among {', '.join(EVALUATION_SETS)} (default: all)")
     p.add_argument("--episodes", type=int, default=30, help="episodes (seeds) of the random and randomized-plant sets; default %(default)s")
     p.add_argument("--paper-seeds", type=int, default=3, help="seeds per paper case; default %(default)s")
-    p.add_argument("--env", default=None, help=f"environment id whose valve and gains every controller runs on (default: the agents' recorded id, else {DEFAULT_ENV})")
+    p.add_argument("--env", default=None, help=f"environment id whose valve and gains every controller runs on (default: the agents' recorded id, else {DEFAULT_ENV_ID})")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap intervals; default %(default)s")
     p.add_argument("--output", type=Path, required=True, help="report folder")
     p.add_argument("--no-figures", action="store_true", help="tables only")
@@ -134,7 +129,7 @@ def plant_groups(args: argparse.Namespace) -> list[PlantGroup]:
         group.learned += [controller for _, controller in loaded]
         group.records[name] = [asdict(record) for record in records]
     if not groups:
-        env_id = args.env or DEFAULT_ENV
+        env_id = args.env or DEFAULT_ENV_ID
         check_env_id(env_id)
         return [PlantGroup(env_id)]
     # The newest version first: its section opens the report and carries the targets.

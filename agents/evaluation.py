@@ -37,7 +37,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import fvvha_gym
-from fvvha_gym import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, RANDOMIZATION_V2, NativePolicy
+from fvvha_gym import DEFAULT_RANDOMIZATION, RANDOMIZATION_V0, RANDOMIZATION_V2, NativePolicy, _config
 from fvvha_gym.agents import Agent
 from fvvha_gym.policy import EPISODE_KEYS, training_kwargs
 from fvvha_gym.vector import ValveLiftVectorEnv
@@ -214,6 +214,14 @@ def score(cycles: list[dict[str, float | None]], failed: bool, termination: str 
     )
 
 
+def step_timing(kwargs: Mapping[str, Any]) -> tuple[int, float]:
+    """Control ticks per agent step and seconds per tick of the episodes these
+    environment arguments make, as the environment reads them: the tick is
+    that of their own nominal plant, whose sample rate ``params`` may set."""
+    config = _config.build_config(**kwargs)
+    return int(config["decimation"]), 1.0 / config["params"]["sample_rate"]
+
+
 def run_group(controller: Controller, group: Group, trace: bool = False) -> tuple[list[EpisodeResult], Trace | None]:
     """Runs every episode of `group` once (one batch, one seed per copy) and
     scores it; with `trace`, also records the first episode's trajectory."""
@@ -226,8 +234,7 @@ def run_group(controller: Controller, group: Group, trace: bool = False) -> tupl
     env = ValveLiftVectorEnv(
         num_envs=len(group.seeds), max_episode_steps=steps, autoreset_mode=AutoresetMode.DISABLED, **kwargs
     )
-    decimation = int(kwargs.get("decimation", 10))
-    period = 1.0 / fvvha_gym.default_params()["sample_rate"]
+    decimation, period = step_timing(kwargs)
     obs, _ = env.reset(seed=list(group.seeds))
     n = env.num_envs
     cycles: list[list[dict[str, float | None]]] = [[] for _ in range(n)]
@@ -269,9 +276,9 @@ def run_native_group(
     """:func:`run_group` for an exported policy: each episode runs whole in
     Rust (the GIL released, so one thread per core), with the same
     arguments, seed and step limit as in the vector environment."""
+    decimation, _ = step_timing(kwargs)
     kwargs = dict(kwargs)
     scenario, cycles = kwargs.pop("scenario", "steady"), kwargs.pop("cycles", None)
-    decimation = int(kwargs.get("decimation", 10))
 
     def episode(index: int) -> fvvha_gym.Simulation:
         # The first episode of a traced group is recorded per tick, the others hardly at all.

@@ -242,14 +242,16 @@ def running_band(time: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.n
     return windows.mean(axis=1), windows.min(axis=1), windows.max(axis=1)
 
 
-def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list[Path]:
-    """The figures of :data:`TRACE_FIGURES` whose groups were all traced,
-    every controller in the same colour in all of them."""
-    plt = pyplot()
-    controllers = list(dict.fromkeys(name for by_controller in traces.values() for name in by_controller))
-    colours = {name: f"C{i % 10}" for i, name in enumerate(controllers)}
-    written: list[Path] = []
+class TracePlot:
+    """Draws traced episodes into report figures, every controller in the
+    colour it has in all of them, and saves each figure into `folder`."""
 
+    def __init__(self, plt: Any, controllers: Sequence[str], folder: Path) -> None:
+        self.plt, self.folder = plt, folder
+        self.colours = {name: f"C{i % 10}" for i, name in enumerate(controllers)}
+        self.written: list[Path] = []
+
+    @staticmethod
     def series(trace: Trace, cycle_seconds: float | None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Time [ms in the last cycle, or s over the episode] and the samples."""
         if cycle_seconds is None:
@@ -258,21 +260,31 @@ def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list
         data = last_cycle(trace, cycle_seconds)
         return data["time"] * 1e3, data
 
+    @staticmethod
     def time_label(axis: Any, cycle_seconds: float | None) -> None:
         axis.set_xlabel("time [s]" if cycle_seconds is None else "time in the cycle [ms]")
 
-    def plot_lift(axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
-        drawn = {label: series(trace, cycle_seconds) for label, trace in chosen.items()}
+    def lift(self, axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
+        drawn = {label: self.series(trace, cycle_seconds) for label, trace in chosen.items()}
         # The reference of the longest episode: it spans the whole cycle even where others ended early.
         t_ref, longest = max(drawn.values(), key=lambda pair: len(pair[0]))
         axis.plot(t_ref, longest["reference"] * 1e3, "k--", lw=1.8, label="reference x_1d", zorder=len(chosen) + 3)
         for label, (t, data) in drawn.items():
-            axis.plot(t, data["lift"] * 1e3, lw=1, color=colours[label], label=label, zorder=z_order(chosen, label))
-        mark_early_ends(axis, chosen, drawn, lambda data: data["lift"] * 1e3)
+            axis.plot(t, data["lift"] * 1e3, lw=1, color=self.colours[label], label=label, zorder=z_order(chosen, label))
+        self.mark_early_ends(axis, chosen, drawn, lambda data: data["lift"] * 1e3)
         axis.set_ylabel("lift [mm]")
-        time_label(axis, cycle_seconds)
+        self.time_label(axis, cycle_seconds)
 
-    def mark_early_ends(axis: Any, chosen: Mapping[str, Trace], drawn: Mapping[str, Any], value: Any) -> None:
+    def error(self, axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
+        drawn = {label: self.series(trace, cycle_seconds) for label, trace in chosen.items()}
+        for label, (t, data) in drawn.items():
+            axis.plot(t, (data["lift"] - data["reference"]) * 1e3, lw=1, color=self.colours[label], label=label, zorder=z_order(chosen, label))
+        self.mark_early_ends(axis, chosen, drawn, lambda data: (data["lift"] - data["reference"]) * 1e3)
+        axis.set_ylabel("lift error [mm]")
+        axis.set_yscale("symlog", linthresh=ERROR_LINEAR_MM)
+        self.time_label(axis, cycle_seconds)
+
+    def mark_early_ends(self, axis: Any, chosen: Mapping[str, Trace], drawn: Mapping[str, Any], value: Any) -> None:
         """An X where an episode ended early, and a note naming each such controller."""
         notes = []
         for label, trace in chosen.items():
@@ -281,7 +293,7 @@ def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list
             t, data = drawn[label]
             ended = trace.time[-1] if trace.time else 0.0
             if len(t):
-                axis.plot(t[-1], value(data)[-1], "X", ms=9, color=colours[label], mec="k", zorder=len(chosen) + 4)
+                axis.plot(t[-1], value(data)[-1], "X", ms=9, color=self.colours[label], mec="k", zorder=len(chosen) + 4)
                 notes.append(f"{label}: ended at {ended:.3f} s ({trace.termination})")
             else:
                 notes.append(f"{label}: ended at {ended:.3f} s ({trace.termination}), before this cycle")
@@ -289,67 +301,81 @@ def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list
             axis.text(0.01, 0.97, "episode ended early (X):\n" + "\n".join(notes), transform=axis.transAxes, va="top", fontsize=8,
                       bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.6"}, zorder=len(chosen) + 5)
 
-    def plot_error(axis: Any, chosen: Mapping[str, Trace], cycle_seconds: float | None) -> None:
-        drawn = {label: series(trace, cycle_seconds) for label, trace in chosen.items()}
-        for label, (t, data) in drawn.items():
-            axis.plot(t, (data["lift"] - data["reference"]) * 1e3, lw=1, color=colours[label], label=label, zorder=z_order(chosen, label))
-        mark_early_ends(axis, chosen, drawn, lambda data: (data["lift"] - data["reference"]) * 1e3)
-        axis.set_ylabel("lift error [mm]")
-        axis.set_yscale("symlog", linthresh=ERROR_LINEAR_MM)
-        time_label(axis, cycle_seconds)
-
-    def save(fig: Any, figure: Figure, legend_axis: Any | None) -> None:
+    def save(self, fig: Any, figure: Figure, legend_axis: Any | None) -> None:
         if legend_axis is not None:
             fig.legend(*legend_axis.get_legend_handles_labels(), loc="outside right upper")
-        path = folder / f"{figure.name}.png"
+        path = self.folder / f"{figure.name}.png"
         fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        self.plt.close(fig)
+        self.written.append(path)
 
-    for figure in TRACE_FIGURES:
-        if not all(traces.get(group) for group in figure.groups):
-            continue
-        chosen = [traces[group] for group in figure.groups]
+    def case1_12mm(self, figure: Figure, chosen: Sequence[Mapping[str, Trace]]) -> None:
+        """Fig. 4: the last cycle, the whole episode and the last cycle's error."""
         cycle = figure.cycle_seconds
-        if figure.name == "fig4_case1_12mm":
-            fig, (single, whole, error) = plt.subplots(3, 1, figsize=(9, 8), layout="constrained")
-            plot_lift(single, chosen[0], cycle)
-            plot_lift(whole, chosen[0], None)
-            plot_error(error, chosen[0], cycle)
-            for axis, panel in zip((single, whole, error), "abc"):
-                axis.set_title(f"({panel})", loc="left")
-            save(fig, figure, single)
-        elif figure.name == "fig4_valve_signals":
-            rows = len(chosen[0])
-            fig, axes = plt.subplots(rows, 2, figsize=(9, 1.3 * rows + 1), sharex=True, sharey=True, layout="constrained", squeeze=False)
-            for row, (label, trace) in zip(axes, chosen[0].items()):
-                t, data = series(trace, cycle)
-                for axis, key in zip(row, ("command", "spool")):
-                    mean, low, high = running_band(data["time"], data[key])
-                    axis.fill_between(t, low, high, color=colours[label], alpha=0.3, lw=0, label=f"range over {BAND_SECONDS * 1e3:g} ms")
-                    axis.plot(t, mean, lw=0.8, color="k", label=f"mean over {BAND_SECONDS * 1e3:g} ms")
-                    axis.set_ylim(-VALVE_LIMIT * 1.1, VALVE_LIMIT * 1.1)
-                row[0].set_ylabel(f"{label}\n[valve units]")
-            axes[0, 0].set_title("valve command")
-            axes[0, 1].set_title("spool displacement")
-            for axis in axes[-1]:
-                time_label(axis, cycle)
-            save(fig, figure, axes[0, 0])
-        elif figure.name == "fig5_case1_10_8_5mm":
-            fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True, layout="constrained")
-            for (lift_axis, error_axis), group, by_controller, panel in zip(axes, figure.groups, chosen, "abc"):
-                plot_lift(lift_axis, by_controller, cycle)
-                plot_error(error_axis, by_controller, cycle)
-                lift_axis.set_title(f"({panel}) {group.removeprefix('case1-')}", loc="left")
-            save(fig, figure, axes[0, 0])
-        else:
-            fig, (lift_axis, error_axis) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
-            plot_lift(lift_axis, chosen[0], cycle)
-            plot_error(error_axis, chosen[0], cycle)
-            lift_axis.set_title("(a)", loc="left")
-            error_axis.set_title("(b)", loc="left")
-            save(fig, figure, lift_axis)
-    return written
+        fig, (single, whole, error) = self.plt.subplots(3, 1, figsize=(9, 8), layout="constrained")
+        self.lift(single, chosen[0], cycle)
+        self.lift(whole, chosen[0], None)
+        self.error(error, chosen[0], cycle)
+        for axis, panel in zip((single, whole, error), "abc"):
+            axis.set_title(f"({panel})", loc="left")
+        self.save(fig, figure, single)
+
+    def valve_signals(self, figure: Figure, chosen: Sequence[Mapping[str, Trace]]) -> None:
+        """Fig. 4 (continued): command and spool of each controller as a running band."""
+        cycle = figure.cycle_seconds
+        rows = len(chosen[0])
+        fig, axes = self.plt.subplots(rows, 2, figsize=(9, 1.3 * rows + 1), sharex=True, sharey=True, layout="constrained", squeeze=False)
+        for row, (label, trace) in zip(axes, chosen[0].items()):
+            t, data = self.series(trace, cycle)
+            for axis, key in zip(row, ("command", "spool")):
+                mean, low, high = running_band(data["time"], data[key])
+                axis.fill_between(t, low, high, color=self.colours[label], alpha=0.3, lw=0, label=f"range over {BAND_SECONDS * 1e3:g} ms")
+                axis.plot(t, mean, lw=0.8, color="k", label=f"mean over {BAND_SECONDS * 1e3:g} ms")
+                axis.set_ylim(-VALVE_LIMIT * 1.1, VALVE_LIMIT * 1.1)
+            row[0].set_ylabel(f"{label}\n[valve units]")
+        axes[0, 0].set_title("valve command")
+        axes[0, 1].set_title("spool displacement")
+        for axis in axes[-1]:
+            self.time_label(axis, cycle)
+        self.save(fig, figure, axes[0, 0])
+
+    def lifts(self, figure: Figure, chosen: Sequence[Mapping[str, Trace]]) -> None:
+        """Fig. 5: one row of lift and error per group."""
+        fig, axes = self.plt.subplots(3, 2, figsize=(11, 8), sharex=True, layout="constrained")
+        for (lift_axis, error_axis), group, by_controller, panel in zip(axes, figure.groups, chosen, "abc"):
+            self.lift(lift_axis, by_controller, figure.cycle_seconds)
+            self.error(error_axis, by_controller, figure.cycle_seconds)
+            lift_axis.set_title(f"({panel}) {group.removeprefix('case1-')}", loc="left")
+        self.save(fig, figure, axes[0, 0])
+
+    def lift_and_error(self, figure: Figure, chosen: Sequence[Mapping[str, Trace]]) -> None:
+        """The other figures: (a) lift over (b) error of one group."""
+        fig, (lift_axis, error_axis) = self.plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
+        self.lift(lift_axis, chosen[0], figure.cycle_seconds)
+        self.error(error_axis, chosen[0], figure.cycle_seconds)
+        lift_axis.set_title("(a)", loc="left")
+        error_axis.set_title("(b)", loc="left")
+        self.save(fig, figure, lift_axis)
+
+
+#: The figures of :data:`TRACE_FIGURES` with a layout of their own; the others are :meth:`TracePlot.lift_and_error`.
+LAYOUTS = {
+    "fig4_case1_12mm": TracePlot.case1_12mm,
+    "fig4_valve_signals": TracePlot.valve_signals,
+    "fig5_case1_10_8_5mm": TracePlot.lifts,
+}
+
+
+def plot_traces(traces: Mapping[str, Mapping[str, Trace]], folder: Path) -> list[Path]:
+    """The figures of :data:`TRACE_FIGURES` whose groups were all traced,
+    every controller in the same colour in all of them."""
+    controllers = list(dict.fromkeys(name for by_controller in traces.values() for name in by_controller))
+    canvas = TracePlot(pyplot(), controllers, folder)
+    for figure in TRACE_FIGURES:
+        if all(traces.get(group) for group in figure.groups):
+            layout = LAYOUTS.get(figure.name, TracePlot.lift_and_error)
+            layout(canvas, figure, [traces[group] for group in figure.groups])
+    return canvas.written
 
 
 def plot_rms(rows: Sequence[Mapping[str, Any]], folder: Path) -> list[Path]:

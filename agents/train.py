@@ -1,8 +1,8 @@
 """Trains a stable-baselines3 agent on an fvvha_gym environment.
 
-    python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v0 \\
-        --env-kwargs residual_scale=10 --timesteps 1200000 --n-envs 8 --seed 0 --output runs/residual
-    python -m agents.train --config residual --seed 0 --output runs/residual-v1
+    python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v2 \\
+        --env-kwargs nominal_share=0.3 --timesteps 400000 --n-envs 8 --seed 0 --output runs/sac-residual
+    python -m agents.train --config residual --seed 0 --output runs/residual
 
 ``--config NAME`` takes the algorithm, id, environment arguments,
 hyperparameter overrides and timesteps of a configuration of
@@ -44,6 +44,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from fvvha_gym import DEFAULT_ENV_ID
 from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, companion
 
 from .config import (
@@ -64,7 +65,6 @@ from .constraint import AdaptMultiplier, Constraint, CostPenalty
 from .errors import AgentError, run_command
 from .validation import DEFAULT_LANDING_BOUND, SelectOnValidation
 
-DEFAULT_ENV = "fvvha_gym/ValveLift-v0"
 #: The streams of a run's SeedSequence: children 0 (training), 1 (validation)
 #: and 2, whose child k seeds the k-th resume.
 TRAIN_STREAM, VALIDATION_STREAM, RESUME_STREAM = (0,), (1,), (2,)
@@ -85,7 +85,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", help="a configuration of agents/configs.yml (algorithm, id, arguments, timesteps)")
     p.add_argument("--algo", help="sac, td3 or ppo (taken from run.json with --resume)")
-    p.add_argument("--env", help=f"environment id (default {DEFAULT_ENV}; taken from run.json with --resume)")
+    p.add_argument("--env", help=f"environment id (default {DEFAULT_ENV_ID}; taken from run.json with --resume)")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="environment arguments; values in JSON, e.g. action_mode=gains randomize='{\"m\": [0.8, 1.2]}'")
     p.add_argument("--timesteps", type=int, help="total environment steps (default: the hyperparameter file's n_timesteps)")
     p.add_argument("--n-envs", type=int, help="parallel environments in the Rust batch (default: the file's n_envs, else 8)")
@@ -162,7 +162,7 @@ def new_record(args: argparse.Namespace) -> RunRecord:
     algo = args.algo or (config.algo if config else None)
     if algo is None or args.output is None:
         raise AgentError("--algo (or --config) and --output are required (unless --resume)")
-    env_id = args.env or (config.env if config else DEFAULT_ENV)
+    env_id = args.env or (config.env if config else DEFAULT_ENV_ID)
     check_env_id(env_id)
     overrides = {**(config.override if config else {}), **parse_pairs("--override", args.override)}
     hyperparams = load_hyperparams(algo, env_id, args.hyperparams, overrides)
@@ -247,64 +247,88 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
     if args.eval_freq < 0 or args.checkpoint_freq < 0:
         raise AgentError("--eval-freq and --checkpoint-freq must be >= 0")
     torch.set_num_threads(args.torch_threads)
-
-    if args.resume is not None:
-        model_file = model_path_of(args.resume)
-        output = run_folder_of(model_file)
-        record = RunRecord.load(output)
-        for name, given, saved in (("--config", args.config, record.config), ("--algo", args.algo, record.algo), ("--env", args.env, record.env_id)):
-            if given is not None and given != saved:
-                raise AgentError(f"{name} {given!r} differs from the resumed run's {saved!r}")
-        if args.timesteps is not None:
-            record.timesteps = args.timesteps
-        # The resumed run continues with fresh episodes, reproducibly: the
-        # k-th resume has a stream of its own.
-        if record.seed_streams:
-            env_seed = stream_seed(record.seed, (*RESUME_STREAM, len(record.resumed_with)))
-        else:
-            env_seed = record.seed + int(load_model(record.algo, model_file).num_timesteps)
-        statistics = companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None
-        venv, penalty = training_env(record, env_seed, statistics)
-        model = load_model(record.algo, model_file, env=venv, tensorboard_log=str(output / "tensorboard"))
-        buffer = companion(model_file, "replay_buffer")
-        if isinstance(model, OffPolicyAlgorithm):
-            if not buffer.is_file():
-                raise AgentError(f"{buffer}: the replay buffer to resume with is missing")
-            model.load_replay_buffer(buffer)
-        if model.num_timesteps >= record.timesteps:
-            raise AgentError(f"{model_file} is at {model.num_timesteps} steps, not below --timesteps {record.timesteps}")
-    else:
-        record = new_record(args)
-        output = args.output
-        if (output / RUN_FILE).exists():
-            raise AgentError(f"{output} already holds a run; use --resume {output} or another --output")
-        output.mkdir(parents=True, exist_ok=True)
-        cls = algorithm(record.algo)
-        venv, penalty = training_env(record, stream_seed(record.seed, TRAIN_STREAM), None)
-        try:
-            model = cls(
-                record.hyperparams.get("policy", "MlpPolicy"),
-                venv,
-                seed=record.seed,
-                device="cpu",
-                verbose=0,
-                tensorboard_log=str(output / "tensorboard"),
-                **constructor_kwargs(record.hyperparams, int(np.prod(venv.action_space.shape or (1,)))),
-            )
-        except (TypeError, ValueError) as error:
-            raise AgentError(f"hyperparameters of {record.algo} for {record.env_id}: {error}") from None
-        scale = record.hyperparams.get("initial_action_scale")
-        if scale is not None:
-            shrink_action_output(model, float(scale))
     command = list(argv if argv is not None else sys.argv[1:])
-    if args.resume is not None:
-        record.resumed_with.append(command)
-    else:
-        record.command = command
-    record.save(output)
+    run = resumed_run(args, command) if args.resume is not None else new_run(args, command)
+    return learn(run, args, extra_callbacks)
 
-    started = time.monotonic()
-    callbacks: list[BaseCallback] = list(extra_callbacks)
+
+@dataclass
+class Run:
+    """A model ready to learn, its run folder and record (saved), and the
+    penalty wrapper of a constrained run."""
+
+    model: BaseAlgorithm
+    output: Path
+    record: RunRecord
+    penalty: CostPenalty | None
+
+
+def resumed_run(args: argparse.Namespace, command: list[str]) -> Run:
+    """The run of ``--resume``: its model, normalization statistics and replay
+    buffer, on fresh training episodes; `command` joins its resumes."""
+    model_file = model_path_of(args.resume)
+    output = run_folder_of(model_file)
+    record = RunRecord.load(output)
+    for name, given, saved in (("--config", args.config, record.config), ("--algo", args.algo, record.algo), ("--env", args.env, record.env_id)):
+        if given is not None and given != saved:
+            raise AgentError(f"{name} {given!r} differs from the resumed run's {saved!r}")
+    if args.timesteps is not None:
+        record.timesteps = args.timesteps
+    # The resumed run continues with fresh episodes, reproducibly: the
+    # k-th resume has a stream of its own.
+    if record.seed_streams:
+        env_seed = stream_seed(record.seed, (*RESUME_STREAM, len(record.resumed_with)))
+    else:
+        env_seed = record.seed + int(load_model(record.algo, model_file).num_timesteps)
+    statistics = companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None
+    venv, penalty = training_env(record, env_seed, statistics)
+    model = load_model(record.algo, model_file, env=venv, tensorboard_log=str(output / "tensorboard"))
+    buffer = companion(model_file, "replay_buffer")
+    if isinstance(model, OffPolicyAlgorithm):
+        if not buffer.is_file():
+            raise AgentError(f"{buffer}: the replay buffer to resume with is missing")
+        model.load_replay_buffer(buffer)
+    if model.num_timesteps >= record.timesteps:
+        raise AgentError(f"{model_file} is at {model.num_timesteps} steps, not below --timesteps {record.timesteps}")
+    record.resumed_with.append(command)
+    record.save(output)
+    return Run(model, output, record, penalty)
+
+
+def new_run(args: argparse.Namespace, command: list[str]) -> Run:
+    """A new model in the new run folder ``--output``, its record holding `command`."""
+    record = new_record(args)
+    output = args.output
+    if (output / RUN_FILE).exists():
+        raise AgentError(f"{output} already holds a run; use --resume {output} or another --output")
+    output.mkdir(parents=True, exist_ok=True)
+    cls = algorithm(record.algo)
+    venv, penalty = training_env(record, stream_seed(record.seed, TRAIN_STREAM), None)
+    try:
+        model = cls(
+            record.hyperparams.get("policy", "MlpPolicy"),
+            venv,
+            seed=record.seed,
+            device="cpu",
+            verbose=0,
+            tensorboard_log=str(output / "tensorboard"),
+            **constructor_kwargs(record.hyperparams, int(np.prod(venv.action_space.shape or (1,)))),
+        )
+    except (TypeError, ValueError) as error:
+        raise AgentError(f"hyperparameters of {record.algo} for {record.env_id}: {error}") from None
+    scale = record.hyperparams.get("initial_action_scale")
+    if scale is not None:
+        shrink_action_output(model, float(scale))
+    record.command = command
+    record.save(output)
+    return Run(model, output, record, penalty)
+
+
+def training_callbacks(run: Run, args: argparse.Namespace, started: float) -> list[BaseCallback]:
+    """Progress records and checkpoints, the constraint's multiplier and the
+    validation rounds, as the options ask."""
+    record, output = run.record, run.output
+    callbacks: list[BaseCallback] = []
     per_env = lambda steps: max(1, steps // record.n_envs)  # noqa: E731 - callback frequencies count vector steps
     if args.checkpoint_freq:
         callbacks.append(RecordProgress(record, output, started, per_env(args.checkpoint_freq)))
@@ -313,17 +337,24 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
                 per_env(args.checkpoint_freq),
                 str(output / "checkpoints"),
                 name_prefix="model",
-                save_replay_buffer=isinstance(model, OffPolicyAlgorithm),
+                save_replay_buffer=isinstance(run.model, OffPolicyAlgorithm),
                 save_vecnormalize=True,
             )
         )
-    if penalty is not None and record.constraint is not None:
-        callbacks.append(AdaptMultiplier(penalty, record.constraint))
+    if run.penalty is not None and record.constraint is not None:
+        callbacks.append(AdaptMultiplier(run.penalty, record.constraint))
     if args.eval_freq:
         first = stream_seed(record.seed, VALIDATION_STREAM) if record.seed_streams else record.seed + EVAL_SEED_OFFSET
         seeds = [first + i for i in range(args.eval_episodes)]
         callbacks.append(SelectOnValidation(output, record.env_id, record.env_kwargs, seeds, per_env(args.eval_freq), args.landing_bound))
+    return callbacks
 
+
+def learn(run: Run, args: argparse.Namespace, extra_callbacks: Sequence[BaseCallback]) -> Outcome:
+    """Trains `run` to its record's timesteps and saves it, finished, interrupted or failed."""
+    model, output, record = run.model, run.output, run.record
+    started = time.monotonic()
+    callbacks = [*extra_callbacks, *training_callbacks(run, args, started)]
     # Both signals save the run, even where SIGINT came in ignored (a background job).
     # Only the main thread may install handlers; elsewhere (a sweep's trial thread)
     # the periodic checkpoints are what an interruption resumes from.

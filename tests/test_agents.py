@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import fvvha_gym
 from agents import aggregate, evaluation, report
 from fvvha_gym.agents import companion, load
 from agents.evaluation import Controller, EpisodeResult, Group, run_group, score
@@ -192,6 +193,16 @@ def test_analytic_controllers_share_the_learned_loop_and_the_baseline_is_reprodu
     assert run_group(zero, group)[0] == first
     pid, _ = run_group(Controller.analytic("pid", PIPELINE_ENV), group)
     assert all(p.rms_error_mm > 10 * b.rms_error_mm for p, b in zip(pid, first))
+
+
+def test_a_traced_episode_is_timed_by_its_own_sample_rate_and_decimation() -> None:
+    rate = fvvha_gym.default_params()["sample_rate"] / 2
+    kwargs = {"engine_speed_rpm": 1200.0, "lift_mm": 12.0, "cycles": 2, "decimation": 25, "params": {"sample_rate": rate}}
+    _, trace = run_group(Controller.analytic("bif", PIPELINE_ENV), Group("paper", "case1-12mm", kwargs, (0,)), trace=True)
+    # Two 1200 r/min cycles of 0.1 s, one sample per step of 25 ticks at half the default rate.
+    assert trace is not None and trace.termination is None
+    assert trace.time == pytest.approx([(k + 1) * 25 / rate for k in range(len(trace.time))])
+    assert trace.time[-1] == pytest.approx(0.2)
 
 
 def test_episode_scores_skip_the_first_cycle_and_weight_by_duration() -> None:

@@ -11,7 +11,8 @@ import pytest
 import fvvha_gym
 
 def test_simulate_records_trajectories_and_matches_the_environment_with_zero_residual() -> None:
-    sim = fvvha_gym.simulate(baseline="bif", scenario="steady", engine_speed_rpm=1200.0, lift_mm=12.0, cycles=2, record_every=10)
+    v1 = fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v1"]  # the plant, valve and gains of the environment's own defaults
+    sim = fvvha_gym.simulate(baseline="bif", scenario="steady", engine_speed_rpm=1200.0, lift_mm=12.0, cycles=2, record_every=10, **v1)
     t = sim.trajectory
     assert set(t) == {"time", "lift", "velocity", "p_b", "p_c", "p_d", "spool", "reference", "command", "baseline_command"}
     assert all(len(v) == len(t["time"]) for v in t.values()) and len(t["time"]) > 1000

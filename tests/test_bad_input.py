@@ -185,9 +185,10 @@ def test_numpy_scalar_parameter_values_of_any_real_dtype_are_accepted(value: Any
 
 @pytest.mark.parametrize("value", [True, np.bool_(False), np.timedelta64(1, "s"), np.complex64(1), "0.2", None, [0.2]])
 def test_bool_and_other_non_numbers_are_rejected_as_parameter_values(value: Any) -> None:
-    with pytest.raises(TypeError, match=r"params\['m'\] must be a number, got "):
+    with pytest.raises(TypeError, match=r"^params\.m: ") as raised:
         fvvha_gym.ValveLiftEnv(params={"m": value})
-    with pytest.raises(TypeError, match="parameter names must be strings"):
+    assert raised.value.field == "params.m" and isinstance(raised.value, fvvha_gym.InvalidInputError)
+    with pytest.raises(TypeError, match="keys must be strings"):
         fvvha_gym.ValveLiftEnv(params={1: 0.2})
 
 
@@ -200,9 +201,9 @@ def test_non_finite_and_out_of_range_parameter_values_are_rejected_with_the_rang
 @pytest.mark.parametrize("kwargs", [{"engine_speed_rpm": -math.inf}, {"lift_mm": math.nan}, {"residual_scale": math.inf}])
 def test_non_finite_arguments_are_named_once(kwargs: dict[str, Any]) -> None:
     ((name, value),) = kwargs.items()
-    with pytest.raises(ValueError, match=rf"^{name} must be finite(, got| and >= 0.0, got) {value}$") as raised:
+    with pytest.raises(ValueError, match=rf"^invalid input `{name}` = ") as raised:
         fvvha_gym.ValveLiftEnv(**kwargs)
-    assert "finite and finite" not in str(raised.value)
+    assert raised.value.field == name and str(raised.value).count(name) == 1
 
 
 def test_simulate_refuses_runs_and_recordings_beyond_its_bounds_before_running() -> None:

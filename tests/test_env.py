@@ -75,7 +75,7 @@ def test_episode_truncates_after_its_cycles_with_python_types_and_per_cycle_metr
         obs, reward, terminated, truncated, info = env.step(np.zeros(1, np.float32))
         steps += 1
         assert type(reward) is float and type(terminated) is bool and type(truncated) is bool
-        assert np.isclose(reward, info["tracking"] + info["effort"] + info["seating"])
+        assert np.isclose(reward, info["tracking"] + info["effort"] + info["landing"])
         if "cycle" in info:
             cycles.append(info["cycle"])
         if terminated or truncated:
@@ -83,7 +83,9 @@ def test_episode_truncates_after_its_cycles_with_python_types_and_per_cycle_metr
     assert (steps, terminated, truncated) == (1000, False, True)
     assert [c["cycle"] for c in cycles] == [0.0, 1.0]
     # Zero residual = BIF alone: the settled cycle of the paper's case 1 with the matched gains.
-    assert cycles[1] == fvvha_gym.simulate("bif", cycles=2, seed=0).cycles[1]
+    # (simulate defaults to the newest id's setup; the environment's own
+    # defaults are -v1's plant, valve and gains.)
+    assert cycles[1] == fvvha_gym.simulate("bif", cycles=2, seed=0, **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v1"]).cycles[1]
     # Measured: 1.31 mm and 0.34 m/s; the bounds are 1.2x those.
     assert 0 < cycles[1]["max_abs_error"] < 1.6e-3 and 0 < cycles[1]["seating_velocity"] < 0.41
     assert set(fvvha_gym.CYCLE_METRIC_NAMES) == set(cycles[1])

@@ -29,7 +29,7 @@ def test_every_exception_answers_every_attribute(name: str) -> None:
         ({"params": {"mass": 1.0}}, _core.InvalidParameterError, "mass", None),
         ({"decimation": 0}, _core.InvalidInputError, "decimation", 0),
         ({"residual_scale": 5e3}, _core.InvalidInputError, "residual_scale", 5e3),
-        ({"reward_weights": {"failure": -1.0}}, _core.InvalidInputError, "reward_weights['failure']", -1.0),
+        ({"reward_weights": {"failure_penalty": -1.0}}, _core.InvalidInputError, "reward_weights.failure_penalty", -1.0),
         ({"randomize": {"m": (1.2, 0.8)}}, _core.InvalidInputError, "randomize.m", (1.2, 0.8)),
         ({"randomize": {"nonsense": (0.9, 1.1)}}, _core.InvalidParameterError, "nonsense", None),
         ({"action_mode": "gains", "baseline": "pid"}, _core.InvalidInputError, "action_mode", None),

@@ -30,12 +30,12 @@ def failing_step(env: fvvha_gym.ValveLiftEnv) -> tuple[float, dict]:
     raise AssertionError("the episode did not fail")
 
 
-@pytest.mark.parametrize(("weights", "penalty"), [(None, fvvha_gym.DEFAULT_FAILURE_PENALTY), ({"failure": 50.0}, 50.0)])
+@pytest.mark.parametrize(("weights", "penalty"), [(None, fvvha_gym.DEFAULT_FAILURE_PENALTY), ({"failure_penalty": 50.0}, 50.0)])
 def test_a_failing_step_has_a_finite_documented_penalty(weights, penalty) -> None:
     reward, info = failing_step(fvvha_gym.ValveLiftEnv(**FAILING, reward_weights=weights))
     assert info["termination_reason"] == "numerical_failure" and "non-finite" in info["failure"]
     assert info["failure_penalty"] == -penalty
-    terms = [info[key] for key in ("tracking", "effort", "seating", "failure_penalty")]
+    terms = [info[key] for key in ("tracking", "effort", "landing", "failure_penalty")]
     assert reward == pytest.approx(sum(terms))
     assert all(np.isfinite(np.float32(value)) for value in [reward, *terms])
 

@@ -232,5 +232,5 @@ def test_parameter_files_run_finite_or_raise_a_typed_error(
 @pytest.mark.parametrize("params", [3, 0.2, [("m", 0.2)], b"params.toml", object()])
 def test_parameters_of_a_wrong_type_raise_type_error(params: Any) -> None:
     for entry in ("make", "make_vec", "simulate"):
-        with pytest.raises(TypeError, match="params must be a file path or a mapping"):
+        with pytest.raises(TypeError, match="^params: "):
             run(entry, params, np.zeros((1, 1)))

@@ -58,7 +58,7 @@ def run_both(rpm: float, cycles: float, env_kwargs: dict[str, Any], params: dict
         assert not (terminated.any() or truncated.any())
         rust.append(info["lift"])
         numpy_lift.append(lift)
-        rust_reward.append(info["tracking"])  # the NumPy side has no effort or seating terms
+        rust_reward.append(info["tracking"])  # the NumPy side has no effort or landing terms
         numpy_reward.append(reward)
     return np.array(rust), np.array(numpy_lift), np.array(rust_reward), np.array(numpy_reward)
 

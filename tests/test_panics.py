@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 
-import json
 import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -27,31 +26,24 @@ def inject() -> Iterator[Callable[[str], None]]:
     _core._inject_panic(None)
 
 
-def batch(n: int = 1, autoreset: str = "disabled") -> Any:
-    return _core.TaskBatch([_config.to_json(_config.build_config(cycles=1))] * n, autoreset, 1)
+def batch(n: int = 1, autoreset: Any = _core.Autoreset.Disabled) -> Any:
+    return _core.TaskBatch([_config.build_config(cycles=1)] * n, autoreset, 1)
 
 
 def entry_points(tmp_path: Path) -> dict[str, Callable[[], Any]]:
     """A call of every entry point, by the name its InternalError gives."""
-    params_file, gains_file = tmp_path / "p.toml", tmp_path / "g.toml"
-    params_file.write_text("m = 0.2\n")
-    tables = json.loads(_core.shipped_gains("matched", "default-valve"))
-    lines = [f"[{table}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in f.items()) for table, f in tables.items()]
-    gains_file.write_text("".join(lines))
-    one, two = batch(), batch(2, "next_step")
+    one, two = batch(), batch(2, _core.Autoreset.NextStep)
     one.reset([0])
     two.reset([0, 1])
     at_rest = [0.0, 0.0, 5e5, 5e5, 5e5, 0.0]
-    config = _config.to_json(_config.build_config(cycles=1))
+    config = _config.build_config(cycles=1)
     return {
         "default_params": _core.default_params,
         "parameter_info": _core.parameter_info,
-        "load_params": lambda: _core.load_params(str(params_file)),
-        "valve_params": lambda: _core.valve_params("default-valve"),
-        "shipped_gains": lambda: _core.shipped_gains("matched", "default-valve"),
-        "load_gains": lambda: _core.load_gains(str(gains_file)),
-        "sensors": lambda: _core.sensors("default"),
-        "validate_params": lambda: _core.validate_params({"m": 0.2}),
+        "task_config": lambda: _core.task_config({"sensor_noise": "default"}),
+        "default_task_args": _core.default_task_args,
+        "resolve_params": lambda: _core.resolve_params({"params": {"m": 0.2}}),
+        "resolve_gains": lambda: _core.resolve_gains({"gains": "matched"}),
         "plant_rhs": lambda: _core.plant_rhs(at_rest, 0.0),
         "simulate": lambda: _core.simulate(config, 1, record_every=100),
         "TaskBatch()": batch,
@@ -62,7 +54,7 @@ def entry_points(tmp_path: Path) -> dict[str, Callable[[], Any]]:
         "TaskBatch.observation_names": lambda: two.observation_names,
         "TaskBatch.cycles": lambda: two.cycles,
         "TaskBatch.true_params": two.true_params,
-        "TaskBatch.schedules": two.schedules,
+        "TaskBatch.longest_episode_steps": lambda: two.longest_episode_steps,
         "TaskBatch.reset": lambda: two.reset([None, None]),
         "TaskBatch.step_one": lambda: one.step_one([0.0]),
         "TaskBatch.step_into": lambda: two.step_into(np.zeros((2, 1))),

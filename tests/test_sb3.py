@@ -107,16 +107,12 @@ def test_get_attr_answers_per_copy() -> None:
     assert RustVecEnv(1, **QUICK).get_attr("spec") == [None]
 
 
-def test_true_params_reads_the_vector_env_as_a_method_or_a_property(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_true_params_reads_the_vector_env_s_property_without_calling_it() -> None:
     venv = RustVecEnv(2, **RANDOMIZED)
     venv.seed(1)
     venv.reset()
-    expected = venv.get_attr("true_params")
-    cls = type(venv.vector_env)
-    monkeypatch.setattr(cls, "true_params", lambda self: [dict(p) for p in expected])
-    assert venv.get_attr("true_params") == expected
-    monkeypatch.setattr(cls, "true_params", property(lambda self: [dict(p) for p in expected]))
-    assert venv.get_attr("true_params") == expected
+    # Calling it, as before fvvha-gym 0.2, warns (an error here).
+    assert venv.get_attr("true_params") == [dict(p) for p in venv.vector_env.true_params]
 
 
 def test_each_copy_has_its_own_nominal_control_period() -> None:

@@ -88,8 +88,8 @@ def conforms(value: Any, annotation: Any, where: str = "value") -> None:
     assert type(value) is annotation, f"{where}: {value!r} is a {type(value).__name__}, not {annotation.__name__}"
 
 
-def batch(autoreset: str = "disabled", n: int = 1, **kwargs: Any) -> Any:
-    config = _config.to_json(_config.build_config(**{"cycles": 1, "decimation": 100, **kwargs}))
+def batch(autoreset: Any = _core.Autoreset.Disabled, n: int = 1, **kwargs: Any) -> Any:
+    config = _config.build_config(**{"cycles": 1, "decimation": 100, **kwargs})
     return _core.TaskBatch([config] * n, autoreset, 1)
 
 
@@ -97,17 +97,15 @@ def test_every_module_function_returns_its_stub_type(tmp_path: Path) -> None:
     params = tmp_path / "plant.toml"
     params.write_text("m = 0.2\n")
     gains = Path(__file__).parents[1] / "crates/plant/gains/default-valve.toml"
-    config = _config.to_json(_config.build_config(cycles=1))
+    config = _config.build_config(cycles=1)
     policy = _core.NativePolicy(RESULTS / "residual" / "policy.safetensors")
     calls = {
         "default_params": (),
         "parameter_info": (),
-        "load_params": (params,),
-        "valve_params": ("default-valve",),
-        "shipped_gains": ("matched", "default-valve"),
-        "load_gains": (gains,),
-        "sensors": ("default",),
-        "validate_params": (_core.default_params(),),
+        "task_config": ({"sensor_noise": "default", "params": str(params)},),
+        "default_task_args": (),
+        "resolve_params": ({"params": str(params), "valve": "slow"},),
+        "resolve_gains": ({"gains": str(gains)},),
         "plant_rhs": ([0.0, 0.0, 1e6, 1e6, 1e6, 0.0], 1.0),
         "simulate": (config,),
     }
@@ -124,17 +122,20 @@ def test_every_native_policy_member_returns_its_stub_type() -> None:
         conforms(policy.predict(np.zeros((3, policy.obs_dim), dtype=dtype)), returns(STUBS.NativePolicy.predict), "predict")
 
 
-@pytest.mark.parametrize("autoreset", ["disabled", "next_step", "same_step"])
+@pytest.mark.parametrize("autoreset", ["Disabled", "NextStep", "SameStep"])
 def test_every_task_batch_member_returns_its_stub_type(autoreset: str) -> None:
     stub = STUBS.TaskBatch
-    b = batch(autoreset, n=2, scenario="random")
-    for name in ("num_envs", "num_threads", "obs_dim", "action_dim", "observation_names", "cycles", "ended", "outputs"):
+    b = batch(getattr(_core.Autoreset, autoreset), n=2, scenario="random")
+    for name in ("num_envs", "num_threads", "obs_dim", "action_dim", "observation_names", "cycles", "longest_episode_steps", "ended", "outputs"):
         conforms(getattr(b, name), returns(getattr(stub, name).fget), f"TaskBatch.{name}")
     conforms(b.true_params(), returns(stub.true_params), "true_params")
-    conforms(b.schedules(), returns(stub.schedules), "schedules")
     conforms(b.reset([0, 1]), returns(stub.reset), "reset")
+    summary_stub = STUBS.StepSummary
     for step in range(200):  # through cycle ends, episode ends and resets
-        conforms(b.step_into(np.full((2, 1), 0.1, dtype=np.float32)), returns(stub.step_into), f"step_into {step}")
+        summary = b.step_into(np.full((2, 1), 0.1, dtype=np.float32))
+        conforms(summary, returns(stub.step_into), f"step_into {step}")
+        for name in ("any_cycle", "any_final", "all_stepped", "terminations", "failures"):
+            conforms(getattr(summary, name), returns(getattr(summary_stub, name).fget), f"step_into {step}: {name}")
     conforms(b.__reduce__(), returns(stub.__reduce__), "__reduce__")
     conforms(copy.deepcopy(b), returns(stub.__deepcopy__), "__deepcopy__")
     restore, state = b.__reduce__()

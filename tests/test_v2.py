@@ -80,14 +80,14 @@ def test_sensor_noise_is_seeded_and_none_gives_ideal_sensors() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "error", "words"),
     [
-        ({"estimator": "kalman"}, ValueError, "estimator must be one of 'measured', 'lowpass', 'model'"),
-        ({"estimator": {"kind": "lowpass", "cutoff": 1.0}}, ValueError, "unknown keys \\['cutoff'\\]"),
+        ({"estimator": "kalman"}, ValueError, "estimator: unknown variant `kalman`, expected one of `measured`, `lowpass`, `model`"),
+        ({"estimator": {"kind": "lowpass", "cutoff": 1.0}}, ValueError, "estimator.cutoff: unknown field `cutoff`"),
         ({"estimator": {"kind": "lowpass", "cutoff_hz": 0.0}}, fvvha_gym.InvalidInputError, "estimator.cutoff_hz"),
         ({"estimator": {"kind": "lowpass", "cutoff_hz": math.nan}}, ValueError, "cutoff_hz"),
         ({"estimator": {"kind": "model", "pressure_correction": 2e6}}, fvvha_gym.InvalidInputError, "estimator.pressure_correction"),
         ({"estimator": 3}, TypeError, "estimator"),
-        ({"seat_logic": 1}, TypeError, "seat_logic must be a bool"),
-        ({"sensor_noise": "noisy"}, ValueError, "sensor_noise must be one of 'ideal', 'default'"),
+        ({"seat_logic": 1}, TypeError, "seat_logic: invalid type: integer `1`, expected a boolean"),
+        ({"sensor_noise": "noisy"}, ValueError, 'invalid `sensor_noise` = "noisy": must be "ideal", "default" or a sensor file'),
     ],
 )
 def test_bad_estimator_and_sensor_arguments_are_named(kwargs: dict[str, Any], error: type, words: str) -> None:

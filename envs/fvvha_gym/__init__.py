@@ -1,15 +1,15 @@
 """fvvha_gym: Gymnasium environments of the fully variable valve hydraulic
 actuator (FVVHA), simulated at its 50 kHz control rate in Rust.
 
-``import fvvha_gym`` registers the ids below; ``gymnasium.make("fvvha_gym/ValveLift-v1")``
-gives the single environment and ``gymnasium.make_vec(..., num_envs=64)`` the
+``import fvvha_gym`` registers the ids below; ``gymnasium.make(fvvha_gym.DEFAULT_ENV_ID)``
+(``"fvvha_gym/ValveLift-v2"``, the newest version) gives the single environment and ``gymnasium.make_vec(..., num_envs=64)`` the
 Rust-batched vector environment.
 """
 
 from __future__ import annotations
 
 import os
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import gymnasium
 import numpy as np
@@ -28,7 +28,7 @@ from ._core import (
     PolicyFileError,
     SnapshotError,
 )
-from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, ValveLiftEnv, cycle_info
+from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, TerminationReason, ValveLiftEnv
 from .policy import NativePolicy
 from .vector import ValveLiftVectorEnv
 
@@ -46,14 +46,18 @@ _VARIANT_KWARGS: dict[str, dict[str, Any]] = {
     "ValveLiftTransientLift": {"scenario": "transient-lift"},
     "ValveLiftTransientSpeed": {"scenario": "transient-speed"},
 }
+#: The readings and the integrator of the ids before ``-v2`` (ideal sensors
+#: read as they are, no seat logic, RK4 at 8 substeps), written out so that
+#: those ids keep reproducing whatever the core's defaults become.
+_BEFORE_V2 = {"sensor_noise": None, "estimator": "measured", "seat_logic": False, "integrator": "rk4", "substeps": 8}
 #: ``-v0``: the ideal valve with the paper's printed gains, randomization without the valve.
-_V0 = {"valve": "ideal", "gains": "printed"}
+_V0 = {"valve": "ideal", "gains": "printed", **_BEFORE_V2}
 #: ``-v1``: the default (real) valve with its matched gains; a residual of 1
 #: is RESIDUAL_SCALE_V1 valve units: about BIF's largest commands on the
 #: nominal 12 mm cycle (99th percentile of |u|: 4.9 units), so the agent can
 #: cancel or double them while half the valve range stays BIF's.
 RESIDUAL_SCALE_V1 = 5.0
-_V1 = {"valve": "default", "gains": "matched"}
+_V1 = {"valve": "default", "gains": "matched", **_BEFORE_V2}
 #: ``-v2``: the default valve on the realistic sensors, the controllers with
 #: the model-based estimator, the seat logic and gains matched under that
 #: noise. A residual of 1 is RESIDUAL_SCALE_V2 valve units: a fifth of BIF's
@@ -86,6 +90,9 @@ def _v2(kwargs: dict[str, Any]) -> dict[str, Any]:
     randomize = {"randomize": RANDOMIZATION_V2} if "randomize" in kwargs else {}
     return {**kwargs, **residual, **randomize, **_V2}
 
+
+#: The default id of every tool of the package and of ``agents/``: the newest version's.
+DEFAULT_ENV_ID = "fvvha_gym/ValveLift-v2"
 
 #: Registered ids and their keyword arguments.
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -145,7 +152,7 @@ class Simulation(NamedTuple):
 
 def simulate(
     baseline: str | None = None,
-    scenario: Any = "steady",
+    scenario: Any = None,
     cycles: int | None = 2,
     params: ParamsArg = None,
     *,
@@ -160,10 +167,11 @@ def simulate(
     scenario's episode length). `scenario`, `params` and the other
     keyword arguments (``engine_speed_rpm``, ``lift_mm``, ``randomize``, ``valve``,
     ``gains``, ``sensor_noise``, ``estimator``, ``seat_logic``,
-    ``integrator``, ``substeps``) are those of the environment (default: the
-    default valve with its matched gains on ideal sensors, as ``-v1``;
-    ``simulate("bif", **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v2"])`` runs
-    ``-v2``'s). A metric a cycle could not measure is None. The trajectory holds ``time``, ``lift``, ``velocity``,
+    ``integrator``, ``substeps``) are those of the environment, and default
+    to those of :data:`DEFAULT_ENV_ID` (``-v2``: realistic sensors, the
+    model estimator, the seat logic, gains matched under that noise);
+    ``simulate("bif", **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v1"])`` runs
+    ``-v1``'s. A metric a cycle could not measure is None. The trajectory holds ``time``, ``lift``, ``velocity``,
     ``p_b``, ``p_c``, ``p_d``, ``spool``, ``reference``, ``command`` and
     ``baseline_command``, one sample every `record_every` ticks.
 
@@ -180,9 +188,11 @@ def simulate(
     given = {**({} if baseline is None else {"baseline": baseline}), **kwargs}
     kwargs = _config.current_names(given, _config.RENAMED_IN_SIMULATE)
     baseline = kwargs.pop("baseline", None)
-    cycles = None if cycles is None else _config._integer("cycles", cycles)
+    cycles = None if cycles is None else _config.integer("cycles", cycles)
     if policy is None:
-        config = _config.build_config(baseline=baseline or "bif", scenario=scenario, params=params, **kwargs)
+        setup = {key: value for key, value in VARIANTS[DEFAULT_ENV_ID].items() if key != "residual_scale"}
+        given = {"baseline": baseline, "scenario": scenario, "params": params}
+        config = _config.build_config(**{**setup, **{k: v for k, v in given.items() if v is not None}, **kwargs})
         native = None
     else:
         native = policy if isinstance(policy, NativePolicy) else NativePolicy(policy)
@@ -192,22 +202,20 @@ def simulate(
             raise invalid_input(f"policy {native.name!r} acts on top of baseline {trained_on!r}, not baseline={baseline!r}", field="baseline", value=baseline, allowed=repr(trained_on))
         if params is not None:
             task["params"] = params
-        config = _config.build_config(baseline=trained_on, scenario=scenario, **task)
+        config = _config.build_config(baseline=trained_on, **({} if scenario is None else {"scenario": scenario}), **task)
     out = _core.simulate(
-        _config.to_json(config),
+        config,
         cycles,
-        seed=_config._integer("seed", seed, minimum=0),
-        record_every=_config._integer("record_every", record_every),
+        seed=_config.seed(seed),
+        record_every=_config.integer("record_every", record_every),
         policy=None if native is None else native._core,
     )
-    trajectory = {key: out[key] for key in TRAJECTORY_KEYS}  # type: ignore[literal-required]
-    termination = TERMINATION_REASONS.get(out["termination"])
-    cycles_out = [cycle_info([row[name] for name in CYCLE_METRIC_NAMES]) for row in out["cycles"]]
-    return Simulation(trajectory=trajectory, cycles=cycles_out, termination=termination, failure=out["failure"])
+    trajectory = cast("dict[str, np.ndarray]", dict(out["trajectory"]))
+    return Simulation(trajectory=trajectory, cycles=out["cycles"], termination=out["termination"], failure=out["failure"])
 
 
 #: The recorded signals of a simulation, in SI units.
-TRAJECTORY_KEYS = ("time", "lift", "velocity", "p_b", "p_c", "p_d", "spool", "reference", "command", "baseline_command")
+TRAJECTORY_KEYS: tuple[str, ...] = tuple(_core.TRAJECTORY_KEYS)
 
 
 def plant_rhs(state: Any, valve_opening: float, params: ParamsArg = None) -> np.ndarray:
@@ -217,12 +225,13 @@ def plant_rhs(state: Any, valve_opening: float, params: ParamsArg = None) -> np.
     array = np.asarray(state, dtype=np.float64)
     if array.shape != (6,):
         raise invalid_input(f"state must have shape (6,), got {array.shape}", field="state", value=array.shape, allowed="shape (6,)")
-    opening = _config._number("valve_opening", valve_opening)
+    opening = _config.number("valve_opening", valve_opening)
     return _core.plant_rhs(array.tolist(), opening, _config.resolve_params(params))
 
 
 __all__ = [
     "CYCLE_METRIC_NAMES",
+    "DEFAULT_ENV_ID",
     "DEFAULT_FAILURE_PENALTY",
     "DEFAULT_RANDOMIZATION",
     "GainFileError",
@@ -240,6 +249,8 @@ __all__ = [
     "PolicyFileError",
     "Simulation",
     "SnapshotError",
+    "TERMINATION_REASONS",
+    "TerminationReason",
     "ValveLiftEnv",
     "ValveLiftVectorEnv",
     "default_params",

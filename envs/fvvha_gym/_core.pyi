@@ -8,42 +8,43 @@ import numpy.typing as npt
 
 __all__ = [
     "__version__",
+    "Autoreset",
     "CYCLE_METRIC_NAMES",
     "DEFAULT_FAILURE_PENALTY",
     "FLAG_ROWS",
     "SnapshotError",
+    "StepSummary",
+    "TERMINATION_REASONS",
+    "TRAJECTORY_KEYS",
     "VALUE_ROWS",
     "_restore_batch",
     "GainFileError",
     "InternalError",
     "InvalidInputError",
     "InvalidParameterError",
+    "InvalidTypeError",
     "NativePolicy",
     "NumericalFailureError",
     "OBS_BOUND",
     "ParameterFileError",
     "PolicyFileError",
-    "TERMINATION_LIFT_ERROR",
-    "TERMINATION_NUMERICAL_FAILURE",
     "TaskBatch",
     "_inject_panic",
     "default_params",
-    "load_gains",
-    "load_params",
+    "default_task_args",
     "parameter_info",
     "plant_rhs",
-    "sensors",
-    "shipped_gains",
+    "resolve_gains",
+    "resolve_params",
     "simulate",
-    "validate_params",
-    "valve_params",
+    "task_config",
 ]
 
 __version__: str
 OBS_BOUND: float
 CYCLE_METRIC_NAMES: list[str]
-TERMINATION_LIFT_ERROR: int
-TERMINATION_NUMERICAL_FAILURE: int
+TERMINATION_REASONS: list[str]
+TRAJECTORY_KEYS: list[str]
 DEFAULT_FAILURE_PENALTY: float
 VALUE_ROWS: list[str]
 FLAG_ROWS: list[str]
@@ -62,6 +63,9 @@ class InvalidParameterError(ValueError, _Details):
 
 class InvalidInputError(ValueError, _Details):
     """An action, option or configuration value is invalid."""
+
+class InvalidTypeError(InvalidInputError, TypeError):
+    """An option or configuration value of the wrong type."""
 
 class ParameterFileError(ValueError, _Details):
     """A parameter file could not be read or parsed."""
@@ -88,7 +92,6 @@ class BatchOutputs(TypedDict):
     obs: npt.NDArray[np.float32]
     values: npt.NDArray[np.float64]
     flags: npt.NDArray[np.bool_]
-    termination: npt.NDArray[np.int8]
     cycle: npt.NDArray[np.float64]
     final_obs: npt.NDArray[np.float32]
 
@@ -103,7 +106,7 @@ class ParameterInfo(TypedDict):
     source: str
 
 @type_check_only
-class SimulationResult(TypedDict):
+class Trajectory(TypedDict):
     time: npt.NDArray[np.float64]
     lift: npt.NDArray[np.float64]
     velocity: npt.NDArray[np.float64]
@@ -114,13 +117,42 @@ class SimulationResult(TypedDict):
     reference: npt.NDArray[np.float64]
     command: npt.NDArray[np.float64]
     baseline_command: npt.NDArray[np.float64]
-    cycles: list[dict[str, float]]
-    termination: int
+
+@type_check_only
+class SimulationResult(TypedDict):
+    trajectory: Trajectory
+    cycles: list[dict[str, float | None]]
+    termination: str | None
     failure: str | None
 
 @final
+class Autoreset:
+    """When an environment of the batch resets itself after its episode ended."""
+
+    Disabled: Autoreset
+    NextStep: Autoreset
+    SameStep: Autoreset
+    def __int__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, tuple[type[Autoreset], str]]: ...
+
+@final
+class StepSummary:
+    """What `TaskBatch.step_into` returns besides the arrays it writes."""
+
+    @property
+    def any_cycle(self) -> bool: ...
+    @property
+    def any_final(self) -> bool: ...
+    @property
+    def all_stepped(self) -> bool: ...
+    @property
+    def terminations(self) -> list[str | None] | None: ...
+    @property
+    def failures(self) -> list[str | None] | None: ...
+
+@final
 class TaskBatch:
-    def __new__(cls, configs: list[str], autoreset: str, num_threads: int | None = None) -> TaskBatch: ...
+    def __new__(cls, configs: list[dict[str, Any]], autoreset: Autoreset, num_threads: int | None = None) -> TaskBatch: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -134,28 +166,16 @@ class TaskBatch:
     @property
     def cycles(self) -> list[int]: ...
     @property
+    def longest_episode_steps(self) -> list[int]: ...
+    @property
     def ended(self) -> list[bool]: ...
     @property
     def outputs(self) -> BatchOutputs: ...
     def true_params(self) -> list[dict[str, float]]: ...
-    def schedules(self) -> list[list[list[float]]]: ...
     def reset(self, seeds: list[int | None], mask: list[bool] | None = None) -> npt.NDArray[np.float32]: ...
-    def step_one(
-        self, action: list[float]
-    ) -> tuple[
-        npt.NDArray[np.float32],
-        float,
-        bool,
-        bool,
-        list[float],
-        list[float] | None,
-        int,
-        str | None,
-    ]: ...
-    def step_into(
-        self, actions: npt.NDArray[np.float32] | npt.NDArray[np.float64]
-    ) -> tuple[bool, bool, bool, bool, list[str | None] | None]: ...
-    def __reduce__(self) -> tuple[Any, tuple[list[bytes], str, int | None, list[bool]]]: ...
+    def step_one(self, action: list[float]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
+    def step_into(self, actions: npt.NDArray[np.float32] | npt.NDArray[np.float64]) -> StepSummary: ...
+    def __reduce__(self) -> tuple[Any, tuple[list[bytes], Autoreset, int | None, list[bool]]]: ...
     def __deepcopy__(self, _memo: Any) -> TaskBatch: ...
 
 @final
@@ -168,9 +188,9 @@ class NativePolicy:
     @property
     def env_id(self) -> str: ...
     @property
-    def env_kwargs(self) -> str: ...
+    def env_kwargs(self) -> dict[str, Any]: ...
     @property
-    def task_config(self) -> str: ...
+    def task_config(self) -> dict[str, Any]: ...
     @property
     def observation_names(self) -> list[str]: ...
     @property
@@ -181,22 +201,20 @@ class NativePolicy:
     def layer_sizes(self) -> list[int]: ...
     def predict(self, observations: npt.NDArray[np.float32] | npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 
-def _restore_batch(snapshots: list[bytes], autoreset: str, num_threads: int | None, ended: list[bool]) -> TaskBatch: ...
+def _restore_batch(snapshots: list[bytes], autoreset: Autoreset, num_threads: int | None, ended: list[bool]) -> TaskBatch: ...
 def default_params() -> dict[str, float]: ...
 def parameter_info() -> dict[str, ParameterInfo]: ...
-def load_params(path: str | os.PathLike[str], base: dict[str, float] | None = None) -> dict[str, float]: ...
-def valve_params(name: str) -> dict[str, float]: ...
-def shipped_gains(set: str, valve: str) -> str: ...
-def load_gains(path: str | os.PathLike[str]) -> str: ...
-def sensors(spec: str) -> str: ...
-def validate_params(params: dict[str, float]) -> dict[str, float]: ...
+def task_config(kwargs: dict[str, Any]) -> dict[str, Any]: ...
+def default_task_args() -> dict[str, Any]: ...
+def resolve_params(kwargs: dict[str, Any]) -> dict[str, float]: ...
+def resolve_gains(kwargs: dict[str, Any]) -> dict[str, Any]: ...
 def plant_rhs(
     state: list[float] | tuple[float, float, float, float, float, float],
     valve_opening: float,
     params: dict[str, float] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def simulate(
-    config: str,
+    config: dict[str, Any],
     cycles: int | None = None,
     seed: int = 0,
     record_every: int = 1,

@@ -1,7 +1,7 @@
 """Loading a trained agent from its run folder in one call.
 
-A run folder is what ``python -m agents.train`` writes and what
-``agents/results/<name>/`` ships: ``model.zip`` (the stable-baselines3
+A run folder is what ``python -m agents.train`` writes and what each
+shipped agent of ``agents/results/`` is: ``model.zip`` (the stable-baselines3
 model at the end of training), ``vecnormalize.pkl`` (its
 observation-normalization statistics), ``run.json`` (algorithm, environment
 id and arguments) and, where training selected a checkpoint on its
@@ -10,7 +10,7 @@ validation set, ``best/`` (that model, its statistics and
 
     from fvvha_gym.agents import load
 
-    agent = load("agents/results/gains")
+    agent = load("agents/results/v2/gains/seed0")
     env = agent.make_env()
     obs, info = env.reset(seed=0)
     action = agent.predict(obs)
@@ -80,8 +80,8 @@ class Agent:
         arguments), with `overrides` on top (e.g. ``scenario="transient-lift"``,
         ``render_mode="rgb_array"``)."""
         with warnings.catch_warnings():
-            # The shipped agents were trained on -v0 ids; asking for the
-            # agent's own version is deliberate, so the newer-version notice is noise.
+            # The shipped agents were trained on -v0, -v1 and -v2 ids; an older
+            # agent asks for its own version deliberately, so the newer-version notice is noise.
             warnings.filterwarnings("ignore", message=r".*is out of date\. You should consider upgrading")
             return gym.make(self.env_id, **{**self.env_kwargs, **current_names(overrides)})
 

@@ -1,8 +1,9 @@
-"""The single environment ``fvvha_gym/ValveLift-v1`` (and its variants and ``-v0`` ids)."""
+"""The single environment ``fvvha_gym/ValveLift-v2`` (and its variants and earlier versions)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from enum import StrEnum
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -20,25 +21,22 @@ CYCLE_METRIC_NAMES: tuple[str, ...] = tuple(_core.CYCLE_METRIC_NAMES)
 #: Of those, the metrics that a cycle may not have measured.
 OPTIONAL_CYCLE_METRICS = ("opening_delay_deg", "closing_delay_deg", "delay_deg", "late_closing_ms", "late_closing_deg")
 
-
-def cycle_info(values: Any) -> dict[str, float | None]:
-    """``info["cycle"]`` from the core's metric row, the core's NaN (not measured) as None."""
-    return {name: None if value != value else value for name, value in zip(CYCLE_METRIC_NAMES, values)}
-
-TERMINATION_REASONS = {
-    _core.TERMINATION_LIFT_ERROR: "lift_error",
-    _core.TERMINATION_NUMERICAL_FAILURE: "numerical_failure",
-}
-#: The step's info values, in the core's order: the reward terms, then the
-#: true lift and reference [m] and the applied command [valve units].
+#: Why an episode terminated, as ``info["termination_reason"]`` gives it (a
+#: ``str`` enum: its members equal their names).
+TerminationReason = StrEnum("TerminationReason", {name.upper(): name for name in _core.TERMINATION_REASONS})  # type: ignore[misc]
+#: The names of :class:`TerminationReason`.
+TERMINATION_REASONS: tuple[str, ...] = tuple(_core.TERMINATION_REASONS)
+#: The step's info values, in the core's order: the reward terms, the
+#: landing cost, then the true lift and reference [m], the applied command
+#: and the true spool position [valve units].
 STEP_INFO_KEYS: tuple[str, ...] = tuple(_core.VALUE_ROWS[1:])
 
 
 def as_actions(action: Any, num_envs: int, action_dim: int, *, batched: bool) -> np.ndarray:
     """An action (or batch of actions) -> a float64 array (num_envs, action_dim).
 
-    Lists and float64 arrays are accepted; non-numeric, wrongly shaped and
-    non-finite actions raise, naming the problem.
+    Lists and float64 arrays are accepted; non-numeric and wrongly shaped
+    actions raise, naming the problem (the core refuses non-finite entries).
     """
     try:
         raw = np.asarray(action)
@@ -50,8 +48,6 @@ def as_actions(action: Any, num_envs: int, action_dim: int, *, batched: bool) ->
     expected = (num_envs, action_dim) if batched else (action_dim,)
     if array.shape != expected:
         raise invalid_input(f"action has shape {array.shape}, expected {expected}", field="action", value=array.shape, allowed=f"shape {expected}")
-    if not np.all(np.isfinite(array)):
-        raise invalid_input(f"action must be finite, got {array.tolist()}", field="action", value=array.tolist(), allowed="finite")
     return array.reshape(num_envs, action_dim)
 
 
@@ -113,11 +109,11 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``reward = tracking + effort + seating + failure_penalty``, each term in
+    ``reward = tracking + effort + landing + failure_penalty``, each term in
     ``info``: ``tracking = -w_tracking * mean over the step's ticks of (lift -
     x_1d)^2`` in mm^2 against the *true* lift and reference; ``effort =
-    -w_effort * a_residual^2``; ``seating = -w_seating * v^2`` for each
-    landing on the seat at speed v [m/s]; ``failure_penalty = -w_failure`` on
+    -w_effort * a_residual^2``; ``landing = -w_landing * v^2`` for each
+    landing on the seat at speed v [m/s]; ``failure_penalty = -w_failure_penalty`` on
     the step that ends in a numerical failure (a term that overflowed is 0
     there), else 0. Default weights 1, 0.01, 1 and
     ``DEFAULT_FAILURE_PENALTY`` (1000); every reward and term is finite in
@@ -158,7 +154,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Info
 
-    Every step: ``tracking``, ``effort``, ``seating``, ``failure_penalty`` (reward terms),
+    Every step: ``tracking``, ``effort``, ``landing``, ``failure_penalty`` (reward terms),
     ``cost`` (the landing cost), ``lift`` and ``reference`` [m], ``command``
     and the true ``spool`` position [valve units]. When an engine
     cycle completes: ``info["cycle"]`` with the plant crate's per-cycle
@@ -189,7 +185,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
     | ``tracking_normalization`` | str | ``"step"`` | ``"step"`` or ``"cycle"``: the tracking term per step, or scaled so that every engine cycle counts alike |
     | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess |
-    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``seating`` [1/(m/s)^2], ``failure`` (the penalty of a numerical failure), each in [0, 1e6] |
+    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``landing`` [1/(m/s)^2], ``failure_penalty`` (the penalty of a numerical failure), each in [0, 1e6]; ``seating`` and ``failure`` are their old names (deprecated) |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
     | ``integrator`` | str | ``"rk4"`` | ``"rk4"``, ``"etdrk4"`` (stiffer randomized plants), ``"ros2"`` (the Rosenbrock-W method: stable on the ports at any step, the seat contact located; as accurate at ``substeps=2`` as RK4 at 8, in about half the time), ``"heun"``, ``"euler"`` |
@@ -241,7 +237,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self._kwargs = dict(kwargs)
         self._config = _config.build_config(**kwargs)
-        self._batch = _core.TaskBatch([_config.to_json(self._config)], "disabled", 1)
+        self._batch = _core.TaskBatch([self._config], _core.Autoreset.Disabled, 1)
         self.observation_space, self.action_space = make_spaces(self._batch)
         self.observation_names: tuple[str, ...] = tuple(self._batch.observation_names)
         self._seeded = False
@@ -264,9 +260,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         check_options(options)
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise invalid_input(f"seed must be a non-negative integer, got {seed!r}", field="seed", value=repr(seed), allowed="a non-negative integer")
-            seed = int(seed)
+            seed = _config.seed(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
@@ -282,15 +276,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
             values = action.tolist()  # the common case; the core rejects non-finite entries by name
         else:
             values = as_actions(action, 1, self._batch.action_dim, batched=False)[0].tolist()
-        obs, reward, terminated, truncated, terms, cycle, code, failure = self._batch.step_one(values)
+        obs, reward, terminated, truncated, info = self._batch.step_one(values)
         self._steps += 1
-        info: dict[str, Any] = dict(zip(STEP_INFO_KEYS, terms))
-        if cycle is not None:
-            info["cycle"] = cycle_info(cycle)
-        if terminated:
-            info["termination_reason"] = TERMINATION_REASONS[code]
-            if failure is not None:
-                info["failure"] = failure
         if self.render_mode is not None:
             self._record(info)
         return obs, reward, terminated, truncated, info

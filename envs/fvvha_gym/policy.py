@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping
 from typing import Any
@@ -45,7 +44,7 @@ class NativePolicy:
         self.algorithm: str = self._core.algorithm
         self.env_id: str = self._core.env_id
         #: The training run's environment arguments (under their current names).
-        self.env_kwargs: dict[str, Any] = _config.current_names(json.loads(self._core.env_kwargs), warn=False)
+        self.env_kwargs: dict[str, Any] = _config.current_names(self._core.env_kwargs, warn=False)
         self.observation_names: tuple[str, ...] = tuple(self._core.observation_names)
         self.obs_dim: int = self._core.obs_dim
         self.action_dim: int = self._core.action_dim

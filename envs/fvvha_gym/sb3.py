@@ -16,7 +16,7 @@ Gymnasium environments, stepping before the first ``reset()`` raises
     from stable_baselines3 import SAC
     from fvvha_gym.sb3 import make_vec_env
 
-    venv = make_vec_env("fvvha_gym/ValveLift-v1", n_envs=8, seed=0)
+    venv = make_vec_env("fvvha_gym/ValveLift-v2", n_envs=8, seed=0)
     SAC("MlpPolicy", venv, verbose=1).learn(10_000)  # logs rollout/ep_rew_mean
 
 The copies are one batch, not Python environments: ``get_attr`` answers the
@@ -42,7 +42,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from . import _config
+from . import DEFAULT_ENV_ID, _config
 from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, ValveLiftEnv, as_actions
 from .vector import ValveLiftVectorEnv, open_batch, validate_vector_params
 
@@ -173,10 +173,7 @@ class RustVecEnv(VecEnv):
         """`attr_name` of every copy, in order."""
         n = self.num_envs
         if attr_name == "true_params":
-            value = self._open("get_attr('true_params')").true_params
-            # A method returning the list, or (as of fvvha-gym 0.2) a property holding it.
-            params = value() if callable(value) and not isinstance(value, list) else value
-            return [dict(p) for p in params]
+            return [dict(p) for p in self._open("get_attr('true_params')").true_params]
         if attr_name == "control_period":
             return list(self._control_periods)
         if attr_name == "observation_names":
@@ -258,7 +255,7 @@ def copy_infos(info: dict[str, Any], done: np.ndarray) -> list[dict[str, Any]]:
 
 
 def make_vec_env(
-    env_id: str = "fvvha_gym/ValveLift-v1",
+    env_id: str = DEFAULT_ENV_ID,
     n_envs: int = 8,
     seed: int | None = None,
     num_threads: int | None = None,
@@ -266,12 +263,13 @@ def make_vec_env(
     params_per_env: Iterable[Any] | None = None,
     monitor: bool = True,
 ) -> VecEnv:
-    """A :class:`RustVecEnv` for a registered id: its keyword arguments and
-    ``max_episode_steps``, updated by `env_kwargs`; seeded like SB3's
-    ``make_vec_env`` (environment i gets seed + i). With `monitor` (the
-    default) it is behind ``VecMonitor``, which records each episode's return
-    and length in ``info["episode"]`` for SB3's logs (``ep_rew_mean``);
-    attributes of the :class:`RustVecEnv` read through it."""
+    """A :class:`RustVecEnv` for a registered id (:data:`fvvha_gym.DEFAULT_ENV_ID`
+    unless given): its keyword arguments and ``max_episode_steps``, updated
+    by `env_kwargs`; seeded like SB3's ``make_vec_env`` (environment i gets
+    seed + i). With `monitor` (the default) it is behind ``VecMonitor``,
+    which records each episode's return and length in ``info["episode"]`` for
+    SB3's logs (``ep_rew_mean``); attributes of the :class:`RustVecEnv` read
+    through it."""
     spec = gym.spec(env_id)
     if not str(spec.entry_point).startswith("fvvha_gym"):
         raise ValueError(f"{env_id!r} is not an fvvha_gym environment")

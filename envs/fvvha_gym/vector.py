@@ -14,7 +14,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import _config, _core
 from ._errors import invalid_input
-from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, TERMINATION_REASONS, as_actions, make_spaces
+from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, as_actions, make_spaces
 
 
 def validate_vector_params(params: Sequence[Any] | None, num_envs: int) -> list[Any]:
@@ -28,20 +28,20 @@ def validate_vector_params(params: Sequence[Any] | None, num_envs: int) -> list[
 
 def make_batch(
     num_envs: int,
-    autoreset: str,
+    autoreset: Any,
     num_threads: int | None,
     max_episode_steps: int | None,
     params_per_env: Sequence[Any] | None,
     kwargs: dict[str, Any],
 ) -> Any:
     """The Rust batch of `num_envs` tasks with the environment arguments `kwargs`."""
-    num_envs = _config._integer("num_envs", num_envs)
+    num_envs = _config.integer("num_envs", num_envs)
     if num_threads is not None:
-        num_threads = _config._integer("num_threads", num_threads)
+        num_threads = _config.integer("num_threads", num_threads)
     if params_per_env is not None and "params" in kwargs:
         raise invalid_input("pass either params or params_per_env, not both", field="params_per_env", allowed="params or params_per_env, not both")
     configs = [
-        _config.to_json(_config.build_config(**kwargs, **({} if p is None else {"params": p}), max_episode_steps=max_episode_steps))
+        _config.build_config(**kwargs, **({} if p is None else {"params": p}), max_episode_steps=max_episode_steps)
         for p in validate_vector_params(params_per_env, num_envs)
     ]
     return _core.TaskBatch(configs, autoreset, num_threads)
@@ -58,23 +58,18 @@ def seed_list(seed: int | Sequence[int] | None, num_envs: int) -> list[int | Non
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer, Sequence)):
         raise invalid_input(f"seed must be an integer or a list of integers, got {seed!r}", field="seed", value=repr(seed), allowed="a non-negative integer or a list of them")
     if isinstance(seed, (int, np.integer)):
-        if seed < 0:
-            raise invalid_input(f"seed must be a non-negative integer, got {seed}", field="seed", value=int(seed), allowed="a non-negative integer")
-        return [int(seed) + i for i in range(num_envs)]
+        return [_config.seed(seed) + i for i in range(num_envs)]
     seeds = list(seed)
     if len(seeds) != num_envs:
         raise invalid_input(f"seed: need {num_envs} seeds, got {len(seeds)}", field="seed", value=len(seeds), allowed=f"{num_envs} seeds")
-    for s in seeds:
-        if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
-            raise invalid_input(f"seeds must be non-negative integers or None, got {s!r}", field="seed", value=repr(s), allowed="non-negative integers or None")
-    return [None if s is None else int(s) for s in seeds]
+    return [None if s is None else _config.seed(s) for s in seeds]
 
 
-#: The autoreset modes supported, and the Rust batch's name of each.
+#: The autoreset modes supported, and the Rust batch's of each.
 AUTORESET = {
-    AutoresetMode.NEXT_STEP: "next_step",
-    AutoresetMode.SAME_STEP: "same_step",
-    AutoresetMode.DISABLED: "disabled",
+    AutoresetMode.NEXT_STEP: _core.Autoreset.NextStep,
+    AutoresetMode.SAME_STEP: _core.Autoreset.SameStep,
+    AutoresetMode.DISABLED: _core.Autoreset.Disabled,
 }
 VALUE_ROW = {name: i for i, name in enumerate(_core.VALUE_ROWS)}
 FLAG_ROW = {name: i for i, name in enumerate(_core.FLAG_ROWS)}
@@ -238,23 +233,22 @@ class ValveLiftVectorEnv(VectorEnv):
             raise ResetNeeded("Cannot call step() before reset(): call reset() first")
         if type(actions) is not np.ndarray or actions.dtype.kind != "f":
             actions = as_actions(actions, self.num_envs, batch.action_dim, batched=True)
-        any_cycle, any_terminated, any_final, all_stepped, failures = batch.step_into(actions)
+        summary = batch.step_into(actions)
         values = self._info_values.copy()
-        if all_stepped and not (any_cycle or any_terminated or any_final):
+        if summary.all_stepped and not (summary.any_cycle or summary.terminations or summary.any_final):
             # The common step: every copy stepped, nothing ended.
             info = dict(zip(STEP_INFO_KEYS, values))
             info.update(self._all_masks)
         elif self.autoreset_mode is AutoresetMode.SAME_STEP:
-            rare = (any_cycle, any_terminated, failures)
             done = self._final_mask.copy()
-            info = step_info(self._out, values, ~done, *rare)
-            if any_final:
+            info = step_info(self._out, values, ~done, summary)
+            if summary.any_final:
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
                     final_obs[i] = self._out["final_obs"][i].copy()
-                info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(self._out, values, done, *rare), _final_info=done)
+                info.update(final_obs=final_obs, _final_obs=done, final_info=step_info(self._out, values, done, summary), _final_info=done)
         else:
-            info = step_info(self._out, values, self._stepped.copy(), any_cycle, any_terminated, failures)
+            info = step_info(self._out, values, self._stepped.copy(), summary)
         if not self.copy:
             return self._obs, self._reward, self._terminated, self._truncated, info
         return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
@@ -282,20 +276,14 @@ class TrueParams(list):  # type: ignore[type-arg]
         return list(self)
 
 
-def step_info(
-    out: Mapping[str, np.ndarray],
-    values: np.ndarray,
-    mask: np.ndarray,
-    any_cycle: bool,
-    any_terminated: bool,
-    failures: list[str | None] | None,
-) -> dict[str, Any]:
+def step_info(out: Mapping[str, np.ndarray], values: np.ndarray, mask: np.ndarray, summary: Any) -> dict[str, Any]:
     """Gymnasium's dict-of-arrays info of a batch step for the copies in
     `mask`: the step values (a copy, one row per key of ``STEP_INFO_KEYS``),
-    and the cycle metrics and terminations of the copies in `mask`."""
+    and the cycle metrics and terminations of the copies in `mask`
+    (`summary`: the core's ``StepSummary`` of the step)."""
     info: dict[str, Any] = dict(zip(STEP_INFO_KEYS, values))
     info.update(dict.fromkeys(MASK_KEYS, mask))
-    if any_cycle:
+    if summary.any_cycle:
         cycle_mask = out["flags"][FLAG_ROW["cycle"]] & mask
         if cycle_mask.any():
             # A metric a cycle could not measure (NaN from the core) is 0 with a False mask.
@@ -305,17 +293,16 @@ def step_info(
             info["cycle"] = {name: metrics[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)}
             info["cycle"].update({f"_{name}": measured[:, i] for i, name in enumerate(CYCLE_METRIC_NAMES)})
             info["_cycle"] = cycle_mask
-    if any_terminated:
-        terminated = out["flags"][FLAG_ROW["terminated"]] & mask
+    if summary.terminations is not None:
+        reasons = np.array(summary.terminations, dtype=object)
+        terminated = mask & np.array([r is not None for r in summary.terminations])
         if terminated.any():
-            reasons = np.full(len(mask), None, dtype=object)
-            for i in np.flatnonzero(terminated):
-                reasons[i] = TERMINATION_REASONS[int(out["termination"][i])]
+            reasons[~terminated] = None
             info["termination_reason"] = reasons
             info["_termination_reason"] = terminated
-            if failures is not None:
-                failed = terminated & np.array([f is not None for f in failures])
+            if summary.failures is not None:
+                failed = terminated & np.array([f is not None for f in summary.failures])
                 if failed.any():
-                    info["failure"] = np.array([f if m else None for f, m in zip(failures, failed)], dtype=object)
+                    info["failure"] = np.array([f if m else None for f, m in zip(summary.failures, failed)], dtype=object)
                     info["_failure"] = failed
     return info

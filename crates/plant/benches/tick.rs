@@ -91,7 +91,7 @@ fn bench_ticks(c: &mut Criterion) {
     {
         let mut loops: Vec<ClosedLoop> = (0..COPIES)
             .map(|i| {
-                let config = SimConfig { seed: i as u64, ..config };
+                let config = SimConfig { noise_seed: i as u64, ..config };
                 let mut sim = closed_loop(ControllerKind::Bif, config, real, &gains, options);
                 sim.run(staggered_start(i, COPIES), None).expect("finite");
                 sim

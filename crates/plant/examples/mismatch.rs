@@ -32,7 +32,7 @@ fn main() {
             SensorConfig::default(),
         ),
         ("moving mass +20 %", Params { m: 1.2 * nominal.m, ..nominal }, SensorConfig::default()),
-        ("sensor noise (5 um, 5 kPa, 0.01 units)", nominal, noisy),
+        ("sensor noise (5 um, 5 kPa, 0.01 valve units)", nominal, noisy),
     ];
     let case = Case::steady("case1", 1200.0, 12.0, 5);
     println!("| true plant / sensors | controller | max error mm | RMS error mm | seating velocity m/s |");
@@ -42,7 +42,7 @@ fn main() {
             let (specs, unscored) = case.schedule_for(kind);
             let schedule = LiftSchedule::new(specs.clone()).expect("valid schedule");
             let controller = AnyController::new(kind, nominal, &ControllerGains::matched()).expect("valid controller");
-            let config = SimConfig { sensors, seed: 1, ..SimConfig::default() };
+            let config = SimConfig { sensors, noise_seed: 1, ..SimConfig::default() };
             let mut sim = ClosedLoop::new(truth, controller, schedule, config).expect("valid loop");
             let cycles = match sim.run_cycles(specs.len() as u64, None) {
                 Ok(c) => c,

@@ -61,7 +61,7 @@ fn main() {
     let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
     let cases: Vec<Case> = Case::paper_cases()
         .into_iter()
-        .filter(|c| c.name == "case2" || (c.name == "case1" && c.cycles[0].max_lift == 0.012))
+        .filter(|c| c.name == "case2" || (c.name == "case1" && c.cycles[0].max_lift_m == 0.012))
         .collect();
     let mut jobs = Vec::new();
     for case in &cases {

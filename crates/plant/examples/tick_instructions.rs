@@ -64,7 +64,7 @@ fn main() -> fvvha_plant::Result<()> {
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012))?;
     let build = |seed: u64| -> fvvha_plant::Result<ClosedLoop> {
         let controller = AnyController::with_options(kind, params, &gains, options)?;
-        let config = SimConfig { sensors, method, substeps, seed, ..SimConfig::default() };
+        let config = SimConfig { sensors, method, substeps, noise_seed: seed, ..SimConfig::default() };
         ClosedLoop::new(params, controller, schedule.clone(), config)
     };
     let (mut lift, mut on_lanes) = (0.0, 0);

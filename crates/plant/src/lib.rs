@@ -23,8 +23,9 @@
 //! ```
 
 // The layers, each importing only those above it in this list (checked by
-// `tests/layers.rs`): error, physics, reference, control, closed_loop, then
-// experiments and task side by side, then policy.
+// `tests/layers.rs`, with no module using itself through others): error,
+// physics, reference, control, closed_loop, then experiments and task side by
+// side, then policy.
 pub mod closed_loop;
 pub mod control;
 pub mod error;

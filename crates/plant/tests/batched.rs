@@ -31,7 +31,7 @@ fn closed_loop(i: usize) -> ClosedLoop {
         _ => (Method::Ros2, 2),
     };
     let sensors = if i % 2 == 0 { SensorConfig::realistic() } else { SensorConfig::ideal() };
-    let config = SimConfig { method, substeps, seed: i as u64, sensors, ..SimConfig::default() };
+    let config = SimConfig { method, substeps, noise_seed: i as u64, sensors, ..SimConfig::default() };
     ClosedLoop::new(p, controller, schedule, config).unwrap()
 }
 

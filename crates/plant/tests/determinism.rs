@@ -14,7 +14,7 @@ fn noisy_loop(seed: u64) -> ClosedLoop {
     };
     let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.010)).unwrap();
     let controller = AnyController::new(ControllerKind::Bif, p, &ControllerGains::matched()).unwrap();
-    ClosedLoop::new(p, controller, schedule, SimConfig { seed, sensors, ..SimConfig::default() }).unwrap()
+    ClosedLoop::new(p, controller, schedule, SimConfig { noise_seed: seed, sensors, ..SimConfig::default() }).unwrap()
 }
 
 fn record(sim: &mut ClosedLoop, ticks: u64) -> Trajectory {

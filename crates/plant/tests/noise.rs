@@ -73,7 +73,7 @@ fn jobs() -> Vec<(Case, ControllerKind, Setup)> {
         if case.name == "case1" {
             jobs.push((case.clone(), ControllerKind::BifIlc, Setup::V2));
         }
-        if case.name == "case1" && case.cycles[0].max_lift == 0.012 || case.name == "case2" {
+        if case.name == "case1" && case.cycles[0].max_lift_m == 0.012 || case.name == "case2" {
             jobs.push((case.clone(), ControllerKind::Bif, Setup::Measured));
             jobs.push((case.clone(), ControllerKind::Bif, Setup::V2Pressure20kPa));
         }
@@ -118,7 +118,7 @@ fn cycles(name: &str, lift: f64, kind: ControllerKind, setup: Setup) -> &'static
             r.case.name == name
                 && r.kind == kind
                 && r.setup == setup
-                && (name != "case1" || (r.case.cycles[0].max_lift - lift).abs() < 1e-9)
+                && (name != "case1" || (r.case.cycles[0].max_lift_m - lift).abs() < 1e-9)
         })
         .unwrap_or_else(|| panic!("no run {name} {lift} {kind:?} {setup:?}"));
     &run.cycles

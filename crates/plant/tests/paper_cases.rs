@@ -46,7 +46,7 @@ fn runs() -> &'static [Run] {
 fn cycles(name: &str, lift: f64, kind: ControllerKind) -> &'static [CycleMetrics] {
     let run = runs()
         .iter()
-        .find(|r| r.case.name == name && r.kind == kind && (r.case.cycles[0].max_lift - lift).abs() < 1e-9)
+        .find(|r| r.case.name == name && r.kind == kind && (r.case.cycles[0].max_lift_m - lift).abs() < 1e-9)
         .unwrap_or_else(|| panic!("no run {name} {lift} {kind:?}"));
     &run.cycles
 }

@@ -14,6 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use rayon::prelude::*;
 
+use crate::convert::from_python;
 use crate::errors::{detached, guarded, invalid_input, to_py, Value};
 use crate::params::params_map;
 
@@ -21,9 +22,11 @@ use crate::params::params_map;
 const MAX_ENVS: usize = 65_536;
 const MAX_THREADS: usize = 1024;
 
-/// When an environment of the batch resets itself after its episode ended.
+/// When an environment of the batch resets itself after its episode ended
+/// (Gymnasium's `AutoresetMode`).
+#[pyclass(eq, eq_int, frozen, from_py_object, module = "fvvha_gym._core")]
 #[derive(Clone, Copy, PartialEq, Eq)]
-enum Autoreset {
+pub(crate) enum Autoreset {
     /// Never: the caller resets (single environments).
     Disabled,
     /// Gymnasium's NEXT_STEP: the step after the end returns the reset.
@@ -31,6 +34,19 @@ enum Autoreset {
     /// SB3's and Gymnasium's SAME_STEP: the ending step returns the reset
     /// observation and the final one separately.
     SameStep,
+}
+
+#[pymethods]
+impl Autoreset {
+    /// Pickled by name, as the class attribute it is.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>, &'static str))> {
+        let name = match self {
+            Self::Disabled => "Disabled",
+            Self::NextStep => "NextStep",
+            Self::SameStep => "SameStep",
+        };
+        Ok((py.import("builtins")?.getattr("getattr")?, (py.get_type::<Self>().into_any(), name)))
+    }
 }
 
 /// `num_envs` tasks stepped together, in parallel, with the GIL released.
@@ -59,8 +75,6 @@ struct Outputs {
     values: Py<PyArray2<f64>>,
     /// (FLAG_ROWS.len(), num_envs) bool: one row per name of [`FLAG_ROWS`].
     flags: Py<PyArray2<bool>>,
-    /// (num_envs,) int8 termination codes.
-    termination: Py<PyArray1<i8>>,
     /// (num_envs, cycle metrics): the completed cycle's metrics, NaN where none.
     cycle: Py<PyArray2<f64>>,
     /// (num_envs, obs_dim) float32: the final observation of an episode that
@@ -68,16 +82,28 @@ struct Outputs {
     final_obs: Py<PyArray2<f32>>,
 }
 
-/// The rows of `outputs["values"]`.
-pub(crate) const VALUE_ROWS: [&str; 10] =
-    ["reward", "tracking", "effort", "seating", "failure_penalty", "cost", "lift", "reference", "command", "spool"];
-/// The rows of `outputs["flags"]`: `stepped` is false for a task that the
-/// step reset (NEXT_STEP) or left alone (its episode ended, no autoreset).
+/// The rows of `outputs["values"]`: the step's values by name.
+pub(crate) const VALUE_ROWS: [&str; 10] = StepOutcome::VALUE_NAMES;
+/// The rows of `outputs["flags"]`, in the order of [`StepFlags::row`]:
+/// `stepped` is false for a task that the step reset (NEXT_STEP) or left
+/// alone (its episode ended, no autoreset).
 pub(crate) const FLAG_ROWS: [&str; 5] = ["terminated", "truncated", "stepped", "cycle", "final"];
 
-const TERMINATION_NONE: i8 = 0;
-pub(crate) const TERMINATION_LIFT_ERROR: i8 = 1;
-pub(crate) const TERMINATION_NUMERICAL_FAILURE: i8 = 2;
+/// The flags of one task's step.
+struct StepFlags {
+    terminated: bool,
+    truncated: bool,
+    stepped: bool,
+    cycle: bool,
+    final_obs: bool,
+}
+
+impl StepFlags {
+    /// The column of `outputs["flags"]`, in the order of [`FLAG_ROWS`].
+    fn row(&self) -> [bool; 5] {
+        [self.terminated, self.truncated, self.stepped, self.cycle, self.final_obs]
+    }
+}
 
 impl Outputs {
     fn new(py: Python<'_>, n: usize, obs_dim: usize) -> Self {
@@ -85,7 +111,6 @@ impl Outputs {
             obs: PyArray2::zeros(py, (n, obs_dim), false).unbind(),
             values: PyArray2::zeros(py, (VALUE_ROWS.len(), n), false).unbind(),
             flags: PyArray2::from_owned_array(py, Array2::from_elem((FLAG_ROWS.len(), n), false)).unbind(),
-            termination: PyArray1::zeros(py, n, false).unbind(),
             cycle: PyArray2::from_owned_array(py, Array2::from_elem((n, CycleMetrics::NAMES.len()), f64::NAN)).unbind(),
             final_obs: PyArray2::zeros(py, (n, obs_dim), false).unbind(),
         }
@@ -139,11 +164,16 @@ fn for_each<R: Send>(
 
 #[pymethods]
 impl TaskBatch {
-    /// One task per JSON configuration; `autoreset` is "disabled",
-    /// "next_step" or "same_step"; `num_threads` None uses every core.
+    /// One task per configuration (a mapping, as `task_config` gives it);
+    /// `num_threads` None uses every core.
     #[new]
     #[pyo3(signature = (configs, autoreset, num_threads=None))]
-    fn new(py: Python<'_>, configs: Vec<String>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        configs: Vec<Bound<'_, PyAny>>,
+        autoreset: Autoreset,
+        num_threads: Option<usize>,
+    ) -> PyResult<Self> {
         guarded("TaskBatch()", || {
             if configs.is_empty() || configs.len() > MAX_ENVS {
                 let n = configs.len();
@@ -156,9 +186,8 @@ impl TaskBatch {
             }
             let tasks = configs
                 .iter()
-                .map(|c| TaskConfig::from_json(c).and_then(Task::new))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(to_py)?;
+                .map(|c| from_python::<TaskConfig>(c, "config").and_then(|c| Task::new(c).map_err(to_py)))
+                .collect::<PyResult<Vec<_>>>()?;
             Self::build(py, tasks, autoreset, num_threads)
         })
     }
@@ -191,6 +220,11 @@ impl TaskBatch {
     fn cycles(&self) -> PyResult<Vec<u64>> {
         guarded("TaskBatch.cycles", || Ok(self.tasks.iter().map(Task::cycles).collect()))
     }
+    /// Agent steps of each environment's longest episode.
+    #[getter]
+    fn longest_episode_steps(&self) -> PyResult<Vec<u64>> {
+        guarded("TaskBatch.longest_episode_steps", || Ok(self.tasks.iter().map(Task::longest_episode_steps).collect()))
+    }
     /// Per environment, whether its episode ended (and, without autoreset,
     /// waits for a reset).
     #[getter]
@@ -198,8 +232,9 @@ impl TaskBatch {
         guarded("TaskBatch.ended", || Ok(self.ended.clone()))
     }
     /// The arrays that `step_into` writes in place: `obs`, `values` (rows
-    /// `VALUE_ROWS`), `flags` (rows `FLAG_ROWS`), `termination`, `cycle` and
-    /// `final_obs`; the same arrays for the life of the batch.
+    /// `VALUE_ROWS`), `flags` (rows `FLAG_ROWS`), `cycle` (columns
+    /// `CYCLE_METRIC_NAMES`) and `final_obs`; the same arrays for the life
+    /// of the batch.
     #[getter]
     fn outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         guarded("TaskBatch.outputs", || {
@@ -208,7 +243,6 @@ impl TaskBatch {
             out.set_item("obs", o.obs.bind(py))?;
             out.set_item("values", o.values.bind(py))?;
             out.set_item("flags", o.flags.bind(py))?;
-            out.set_item("termination", o.termination.bind(py))?;
             out.set_item("cycle", o.cycle.bind(py))?;
             out.set_item("final_obs", o.final_obs.bind(py))?;
             Ok(out)
@@ -217,13 +251,6 @@ impl TaskBatch {
     /// The true (possibly randomized) plant parameters of each environment's episode.
     fn true_params(&self) -> PyResult<Vec<BTreeMap<&'static str, f64>>> {
         guarded("TaskBatch.true_params", || Ok(self.tasks.iter().map(|t| params_map(t.sim().params())).collect()))
-    }
-    /// Cycle specifications of each environment's episode (rpm, max_lift \[m\], ...).
-    fn schedules(&self) -> PyResult<Vec<Vec<[f64; 5]>>> {
-        guarded("TaskBatch.schedules", || {
-            let spec = |c: &fvvha_plant::CycleSpec| [c.rpm, c.max_lift, c.open_angle, c.duration, c.ramp];
-            Ok(self.tasks.iter().map(|t| t.sim().schedule().cycles().iter().map(spec).collect()).collect())
-        })
     }
 
     /// Resets the environments whose `mask` entry is true (all when None);
@@ -261,8 +288,9 @@ impl TaskBatch {
         })
     }
 
-    /// The step of a batch of one environment without autoreset (the single
-    /// environment's fast path: no arrays but the observation).
+    /// The step of a batch of one environment without autoreset, as
+    /// Gymnasium's `Env.step` returns it: `(obs, reward, terminated,
+    /// truncated, info)` (the single environment's fast path).
     fn step_one<'py>(&mut self, py: Python<'py>, action: Vec<f64>) -> PyResult<SingleStep<'py>> {
         guarded("TaskBatch.step_one", || {
             if self.tasks.len() != 1 || self.autoreset != Autoreset::Disabled {
@@ -276,19 +304,28 @@ impl TaskBatch {
             let task = &mut self.tasks[0];
             let o = detached(py, || task.step(&action))?;
             let obs = PyArray1::from_slice(py, task.observation());
-            let values = [o.tracking, o.effort, o.seating, o.failure, o.cost, o.lift, o.reference, o.command, o.spool];
-            let cycle = o.completed_cycle.map(|c| c.to_array());
-            let (code, message) = termination_code(o.terminated);
-            Ok((obs, o.reward, code != TERMINATION_NONE, o.truncated, values, cycle, code, message))
+            let info = PyDict::new(py);
+            // The reward itself is not an info value.
+            for (name, value) in VALUE_ROWS.into_iter().zip(o.values()).skip(1) {
+                info.set_item(name, value)?;
+            }
+            if let Some(cycle) = &o.completed_cycle {
+                info.set_item("cycle", cycle_info(py, cycle)?)?;
+            }
+            if let Some(termination) = &o.terminated {
+                info.set_item("termination_reason", termination.name())?;
+                if let Termination::NumericalFailure(message) = termination {
+                    info.set_item("failure", message)?;
+                }
+            }
+            Ok((obs, o.reward, o.terminated.is_some(), o.truncated, info))
         })
     }
 
     /// Steps every environment with its row of `actions` (float32 or float64,
     /// num_envs x action_dim) and writes the results into `outputs` in place.
     /// Every action is checked before any environment steps, so an error
-    /// changes none. Returns whether any cycle completed, any episode
-    /// terminated, any was reset by SAME_STEP, whether every environment
-    /// stepped, and the failure messages (None when no episode failed).
+    /// changes none. Returns the step's [`StepSummary`].
     fn step_into(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<StepSummary> {
         guarded("TaskBatch.step_into", || self.step_all(py, actions))
     }
@@ -298,14 +335,14 @@ impl TaskBatch {
         guarded("TaskBatch.__reduce__", || {
             let restore = py.import("fvvha_gym._core")?.getattr("_restore_batch")?;
             let snapshots = self.tasks.iter().map(|t| PyBytes::new(py, &t.snapshot())).collect();
-            Ok((restore, (snapshots, self.autoreset.name(), self.num_threads, self.ended.clone())))
+            Ok((restore, (snapshots, self.autoreset, self.num_threads, self.ended.clone())))
         })
     }
 
     /// A copy that continues exactly as this batch (the tasks cloned).
     fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
         guarded("TaskBatch.__deepcopy__", || {
-            let mut copy = Self::build(py, self.tasks.clone(), self.autoreset.name(), self.num_threads)?;
+            let mut copy = Self::build(py, self.tasks.clone(), self.autoreset, self.num_threads)?;
             copy.ended.clone_from(&self.ended);
             Ok(copy)
         })
@@ -313,7 +350,7 @@ impl TaskBatch {
 }
 
 /// What `TaskBatch.__reduce__` passes to [`restore_batch`].
-type BatchState<'py> = (Vec<Bound<'py, PyBytes>>, &'static str, Option<usize>, Vec<bool>);
+type BatchState<'py> = (Vec<Bound<'py, PyBytes>>, Autoreset, Option<usize>, Vec<bool>);
 
 /// Unpickles a batch from its tasks' snapshots; reads no files.
 #[pyfunction]
@@ -321,7 +358,7 @@ type BatchState<'py> = (Vec<Bound<'py, PyBytes>>, &'static str, Option<usize>, V
 pub(crate) fn restore_batch(
     py: Python<'_>,
     snapshots: Vec<Bound<'_, PyBytes>>,
-    autoreset: &str,
+    autoreset: Autoreset,
     num_threads: Option<usize>,
     ended: Vec<bool>,
 ) -> PyResult<TaskBatch> {
@@ -340,29 +377,8 @@ pub(crate) fn restore_batch(
     })
 }
 
-impl Autoreset {
-    fn name(self) -> &'static str {
-        match self {
-            Self::Disabled => "disabled",
-            Self::NextStep => "next_step",
-            Self::SameStep => "same_step",
-        }
-    }
-}
-
 impl TaskBatch {
-    fn build(py: Python<'_>, tasks: Vec<Task>, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
-        let autoreset = [Autoreset::Disabled, Autoreset::NextStep, Autoreset::SameStep]
-            .into_iter()
-            .find(|mode| mode.name() == autoreset)
-            .ok_or_else(|| {
-                invalid_input(
-                    "autoreset",
-                    Value::Text(autoreset.to_string()),
-                    "\"disabled\", \"next_step\" or \"same_step\"",
-                    format!("autoreset must be \"disabled\", \"next_step\" or \"same_step\", not {autoreset:?}"),
-                )
-            })?;
+    fn build(py: Python<'_>, tasks: Vec<Task>, autoreset: Autoreset, num_threads: Option<usize>) -> PyResult<Self> {
         let pool = match num_threads {
             Some(n) if n == 0 || n > MAX_THREADS => {
                 return Err(invalid_input(
@@ -442,7 +458,7 @@ impl TaskBatch {
                 return Err(invalid_input(
                     &format!("action[{i}]"),
                     Value::Number(value),
-                    allowed,
+                    &allowed,
                     format!("environment {i}: invalid input `action` = {value}: must be {allowed}"),
                 ));
             }
@@ -517,7 +533,7 @@ impl TaskBatch {
     ) -> PyResult<StepSummary> {
         let o = &self.outputs;
         let (obs, values, flags) = (o.obs.bind(py), o.values.bind(py), o.flags.bind(py));
-        let (codes, cycle, final_obs) = (o.termination.bind(py), o.cycle.bind(py), o.final_obs.bind(py));
+        let (cycle, final_obs) = (o.cycle.bind(py), o.final_obs.bind(py));
         // SAFETY: the arrays were created by this batch, have the shapes of
         // `Outputs::new`, and no other view of them exists while the GIL is
         // held (Python code cannot run between here and the end of this
@@ -525,30 +541,28 @@ impl TaskBatch {
         // nanoseconds per array and step.
         let (mut obs, mut values, mut flags) =
             unsafe { (obs.as_array_mut(), values.as_array_mut(), flags.as_array_mut()) };
-        let (mut codes, mut cycle, mut final_obs) =
-            unsafe { (codes.as_array_mut(), cycle.as_array_mut(), final_obs.as_array_mut()) };
-        let (mut any_cycle, mut any_terminated, mut any_final, mut all_stepped) = (false, false, false, true);
-        let mut failures: Option<Vec<Option<String>>> = None;
+        let (mut cycle, mut final_obs) = unsafe { (cycle.as_array_mut(), final_obs.as_array_mut()) };
+        let mut summary = StepSummary { all_stepped: true, ..StepSummary::default() };
         let n = self.tasks.len();
         for (i, (task, result)) in self.tasks.iter().zip(results).enumerate() {
             obs.row_mut(i).iter_mut().zip(task.observation()).for_each(|(o, &v)| *o = v);
             let Some((outcome, last)) = result else {
-                all_stepped = false;
+                summary.all_stepped = false;
                 values.column_mut(i).fill(0.0);
                 flags.column_mut(i).fill(false);
-                codes[i] = TERMINATION_NONE;
                 cycle.row_mut(i).fill(f64::NAN);
                 continue;
             };
-            let o = &outcome;
-            let row =
-                [o.reward, o.tracking, o.effort, o.seating, o.failure, o.cost, o.lift, o.reference, o.command, o.spool];
-            values.column_mut(i).iter_mut().zip(row).for_each(|(v, x)| *v = x);
-            let (code, message) = termination_code(outcome.terminated);
+            values.column_mut(i).iter_mut().zip(outcome.values()).for_each(|(v, x)| *v = x);
             let completed = outcome.completed_cycle.map(|c| c.to_array());
-            let step_flags = [code != TERMINATION_NONE, outcome.truncated, true, completed.is_some(), last.is_some()];
-            flags.column_mut(i).iter_mut().zip(step_flags).for_each(|(f, x)| *f = x);
-            codes[i] = code;
+            let step_flags = StepFlags {
+                terminated: outcome.terminated.is_some(),
+                truncated: outcome.truncated,
+                stepped: true,
+                cycle: completed.is_some(),
+                final_obs: last.is_some(),
+            };
+            flags.column_mut(i).iter_mut().zip(step_flags.row()).for_each(|(f, x)| *f = x);
             match completed {
                 Some(metrics) => cycle.row_mut(i).iter_mut().zip(metrics).for_each(|(c, x)| *c = x),
                 None => cycle.row_mut(i).fill(f64::NAN),
@@ -556,43 +570,51 @@ impl TaskBatch {
             if let Some(last) = last {
                 final_obs.row_mut(i).iter_mut().zip(last).for_each(|(o, v)| *o = v);
             }
-            if message.is_some() {
-                failures.get_or_insert_with(|| vec![None; n])[i] = message;
+            if let Some(termination) = &outcome.terminated {
+                summary.terminations.get_or_insert_with(|| vec![None; n])[i] = Some(termination.name());
+                if let Termination::NumericalFailure(message) = termination {
+                    summary.failures.get_or_insert_with(|| vec![None; n])[i] = Some(message.clone());
+                }
             }
-            (any_cycle, any_terminated, any_final) = (
-                any_cycle || completed.is_some(),
-                any_terminated || code != TERMINATION_NONE,
-                any_final || step_flags[4],
-            );
+            summary.any_cycle |= step_flags.cycle;
+            summary.any_final |= step_flags.final_obs;
         }
-        Ok((any_cycle, any_terminated, any_final, all_stepped, failures))
+        Ok(summary)
     }
 }
 
-/// What `TaskBatch.step_into` returns: whether any cycle completed, any
-/// episode terminated, any was reset by SAME_STEP, whether every task
-/// stepped, and the failure messages.
-type StepSummary = (bool, bool, bool, bool, Option<Vec<Option<String>>>);
-
-/// The termination as a code for Python and, for a numerical failure, its message.
-pub(crate) fn termination_code(termination: Option<Termination>) -> (i8, Option<String>) {
-    match termination {
-        None => (TERMINATION_NONE, None),
-        Some(Termination::LiftError) => (TERMINATION_LIFT_ERROR, None),
-        Some(Termination::NumericalFailure(message)) => (TERMINATION_NUMERICAL_FAILURE, Some(message)),
-    }
+/// What `TaskBatch.step_into` returns besides the arrays it writes.
+#[pyclass(frozen, get_all, module = "fvvha_gym._core")]
+#[derive(Default)]
+pub(crate) struct StepSummary {
+    /// Some environment completed an engine cycle.
+    any_cycle: bool,
+    /// Some environment's episode was reset by SAME_STEP (its final
+    /// observation is in `outputs["final_obs"]`).
+    any_final: bool,
+    /// Every environment stepped (none was reset by NEXT_STEP or left alone).
+    all_stepped: bool,
+    /// Per environment, why its episode terminated (one of
+    /// `TERMINATION_REASONS`); None when no episode terminated.
+    terminations: Option<Vec<Option<&'static str>>>,
+    /// Per environment, the message of its numerical failure; None when no
+    /// episode failed.
+    failures: Option<Vec<Option<String>>>,
 }
 
-/// What `TaskBatch.step_one` returns: obs, reward, terminated, truncated,
-/// (tracking, effort, seating, failure, cost, lift, reference, command, spool), the completed
-/// cycle's metrics, the termination code and a failure message.
-type SingleStep<'py> = (
-    Bound<'py, PyArray1<f32>>,
-    f64,
-    bool,
-    bool,
-    [f64; 9],
-    Option<[f64; CycleMetrics::NAMES.len()]>,
-    i8,
-    Option<String>,
-);
+/// `info["cycle"]`: the metrics by name, a metric the cycle could not
+/// measure (NaN in the core) as None.
+pub(crate) fn cycle_info<'py>(py: Python<'py>, metrics: &CycleMetrics) -> PyResult<Bound<'py, PyDict>> {
+    let info = PyDict::new(py);
+    for (name, value) in CycleMetrics::NAMES.into_iter().zip(metrics.to_array()) {
+        if value.is_nan() {
+            info.set_item(name, py.None())?;
+        } else {
+            info.set_item(name, value)?;
+        }
+    }
+    Ok(info)
+}
+
+/// What `TaskBatch.step_one` returns: Gymnasium's step.
+type SingleStep<'py> = (Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>);

@@ -8,9 +8,10 @@ use std::sync::Mutex;
 
 use fvvha_plant::{Error, PolicyError};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
 use pyo3::PyTypeInfo;
 
 create_exception!(
@@ -49,6 +50,8 @@ pub(crate) enum Value {
     Number(f64),
     Text(String),
     Pair(f64, f64),
+    /// The Python object itself (an entry of a configuration).
+    Object(Py<PyAny>),
 }
 
 /// What an error names, set as attributes on its Python exception.
@@ -64,9 +67,9 @@ impl Details {
     pub(crate) fn field(field: impl Into<String>, value: Value, allowed: impl Into<String>) -> Self {
         Self { fields: vec![field.into()], value: Some(value), allowed: Some(allowed.into()), path: None }
     }
-    fn fields(fields: &str, allowed: impl Into<String>) -> Self {
+    fn fields(fields: &[&str], allowed: impl Into<String>) -> Self {
         Self {
-            fields: fields.split(", ").map(String::from).collect(),
+            fields: fields.iter().map(|f| f.to_string()).collect(),
             allowed: Some(allowed.into()),
             ..Self::default()
         }
@@ -78,13 +81,20 @@ impl Details {
 
 /// The exception `T` with `message` and the attributes of `details`.
 pub(crate) fn raise<T: PyTypeInfo>(message: String, details: Details) -> PyErr {
-    Python::attach(|py| {
-        let error = PyErr::new::<T, _>(message);
+    Python::attach(|py| raise_as(&T::type_object(py), message, details))
+}
+
+/// The exception of class `class` with `message` and the attributes of `details`.
+fn raise_as(class: &Bound<'_, PyType>, message: String, details: Details) -> PyErr {
+    let py = class.py();
+    {
+        let error = PyErr::from_type(class.clone(), message);
         let exception = error.value(py);
         let value = match details.value {
             None | Some(Value::None) => py.None(),
             Some(Value::Number(v)) => v.into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
             Some(Value::Text(v)) => v.into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None()),
+            Some(Value::Object(object)) => object,
             Some(Value::Pair(a, b)) => {
                 (a, b).into_pyobject(py).map(|v| v.into_any().unbind()).unwrap_or_else(|_| py.None())
             }
@@ -104,7 +114,31 @@ pub(crate) fn raise<T: PyTypeInfo>(message: String, details: Details) -> PyErr {
             let _ = exception.setattr(name, attribute);
         }
         error
+    }
+}
+
+/// `InvalidTypeError` (an `InvalidInputError` and a `TypeError`): a value
+/// of the wrong type, naming `field`, its `value` and what is `allowed`.
+pub(crate) fn invalid_type(field: &str, value: Value, allowed: &str, message: String) -> PyErr {
+    Python::attach(|py| match invalid_type_class(py) {
+        Ok(class) => raise_as(class, message, Details::field(field, value, allowed)),
+        Err(error) => error,
     })
+}
+
+/// The class `InvalidTypeError(InvalidInputError, TypeError)`, made once.
+pub(crate) fn invalid_type_class(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    static CLASS: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+    CLASS
+        .get_or_try_init(py, || {
+            let bases = PyTuple::new(py, [py.get_type::<InvalidInputError>(), py.get_type::<PyTypeError>()])?;
+            let namespace = PyDict::new(py);
+            namespace.set_item("__doc__", "An option or configuration value of the wrong type.")?;
+            namespace.set_item("__module__", "fvvha_gym._core")?;
+            let class = py.get_type::<PyType>().call1(("InvalidTypeError", bases, namespace))?;
+            Ok::<_, PyErr>(class.cast_into::<PyType>()?.unbind())
+        })
+        .map(|class| class.bind(py))
 }
 
 /// `InvalidInputError` naming `field`, its `value` and what is `allowed`.
@@ -129,12 +163,6 @@ impl IntoPyErr for PolicyError {
     }
 }
 
-/// The field a serde message names ("unknown field `x`", "missing field `x`").
-fn serde_field(message: &str) -> Option<String> {
-    let rest = message.split_once(" field `")?.1;
-    Some(rest.split_once('`')?.0.to_string())
-}
-
 pub(crate) fn to_py(error: Error) -> PyErr {
     let message = error.to_string();
     match error {
@@ -153,10 +181,6 @@ pub(crate) fn to_py(error: Error) -> PyErr {
         }
         Error::InvalidChoice { name, value, allowed } => {
             raise::<InvalidInputError>(message, Details::field(name, Value::Text(value), allowed))
-        }
-        Error::ConfigSyntax { message: parser } => {
-            let fields = serde_field(&parser).into_iter().collect();
-            raise::<InvalidInputError>(message, Details { fields, ..Details::default() })
         }
         Error::IncompatibleOptions { fields, reason } => {
             raise::<InvalidInputError>(message, Details::fields(fields, reason))

@@ -6,29 +6,34 @@
 //! `guarded`, which turns a panic into `InternalError` naming the
 //! operation, so pyo3's `PanicException` (a `BaseException`) never escapes.
 //!
-//! One file per concern: `errors.rs` (exceptions and guards), `params.rs`
-//! (parameters, gains, sensors), `batch.rs` (the task batch), `simulation.rs`
+//! Configurations cross as Python objects read by the core's own serde
+//! types (`convert.rs`), so every name, default and check is the core's;
+//! results cross as named values (dicts with the core's names, `#[pyclass]`
+//! results and enums), not positional tuples or numeric codes.
+//!
+//! One file per concern: `convert.rs` (Python objects and serde),
+//! `errors.rs` (exceptions and guards), `params.rs` (parameters, gains,
+//! task configurations), `batch.rs` (the task batch), `simulation.rs`
 //! (`simulate`) and `policy.rs` (the native policy).
 
 mod batch;
+mod convert;
 mod errors;
 mod params;
 mod policy;
 mod simulation;
 
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
-use fvvha_plant::task::{DEFAULT_FAILURE_PENALTY, OBS_BOUND};
+use fvvha_plant::task::{Termination, DEFAULT_FAILURE_PENALTY, OBS_BOUND};
+use fvvha_plant::Trajectory;
 use pyo3::prelude::*;
 
-use batch::{restore_batch, TaskBatch, FLAG_ROWS, TERMINATION_LIFT_ERROR, TERMINATION_NUMERICAL_FAILURE, VALUE_ROWS};
+use batch::{restore_batch, Autoreset, StepSummary, TaskBatch, FLAG_ROWS, VALUE_ROWS};
 use errors::{
-    inject_panic, GainFileError, InternalError, InvalidInputError, InvalidParameterError, NumericalFailureError,
-    ParameterFileError, PolicyFileError, SnapshotError, ERROR_ATTRIBUTES,
+    inject_panic, invalid_type_class, GainFileError, InternalError, InvalidInputError, InvalidParameterError,
+    NumericalFailureError, ParameterFileError, PolicyFileError, SnapshotError, ERROR_ATTRIBUTES,
 };
-use params::{
-    default_params, load_gains, load_params, parameter_info, plant_rhs, sensors, shipped_gains, validate_params,
-    valve_params,
-};
+use params::{default_params, default_task_args, parameter_info, plant_rhs, resolve_gains, resolve_params, task_config};
 use policy::NativePolicy;
 use simulation::simulate;
 
@@ -36,15 +41,15 @@ use simulation::simulate;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<TaskBatch>()?;
+    m.add_class::<Autoreset>()?;
+    m.add_class::<StepSummary>()?;
     m.add_class::<NativePolicy>()?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_function(wrap_pyfunction!(parameter_info, m)?)?;
-    m.add_function(wrap_pyfunction!(load_params, m)?)?;
-    m.add_function(wrap_pyfunction!(valve_params, m)?)?;
-    m.add_function(wrap_pyfunction!(shipped_gains, m)?)?;
-    m.add_function(wrap_pyfunction!(load_gains, m)?)?;
-    m.add_function(wrap_pyfunction!(sensors, m)?)?;
-    m.add_function(wrap_pyfunction!(validate_params, m)?)?;
+    m.add_function(wrap_pyfunction!(task_config, m)?)?;
+    m.add_function(wrap_pyfunction!(default_task_args, m)?)?;
+    m.add_function(wrap_pyfunction!(resolve_params, m)?)?;
+    m.add_function(wrap_pyfunction!(resolve_gains, m)?)?;
     m.add_function(wrap_pyfunction!(plant_rhs, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(inject_panic, m)?)?;
@@ -67,11 +72,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         }
         m.add(name, class)?;
     }
+    // After InvalidInputError has its attributes: the subclass inherits them.
+    m.add("InvalidTypeError", invalid_type_class(py)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("OBS_BOUND", OBS_BOUND)?;
     m.add("DEFAULT_FAILURE_PENALTY", DEFAULT_FAILURE_PENALTY)?;
     m.add("CYCLE_METRIC_NAMES", CycleMetrics::NAMES.to_vec())?;
-    m.add("TERMINATION_LIFT_ERROR", TERMINATION_LIFT_ERROR)?;
-    m.add("TERMINATION_NUMERICAL_FAILURE", TERMINATION_NUMERICAL_FAILURE)?;
+    m.add("TERMINATION_REASONS", Termination::NAMES.to_vec())?;
+    m.add("TRAJECTORY_KEYS", Trajectory::CHANNEL_NAMES.to_vec())?;
     Ok(())
 }

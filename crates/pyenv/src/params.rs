@@ -1,14 +1,16 @@
-//! Parameters, gain sets, sensors and the plant's right-hand side, as Python
-//! mappings and JSON.
+//! Parameters, gain sets, sensors, task configurations and the plant's
+//! right-hand side, as Python mappings.
 
 use std::collections::BTreeMap;
 
 use fvvha_plant::physics::params::FIELDS;
-use fvvha_plant::{ControllerGains, Error, GainSet, Model, Params, PlantState};
+use fvvha_plant::task::TaskArgs;
+use fvvha_plant::{Error, Model, Params, PlantState};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::convert::{from_python, to_python};
 use crate::errors::{guarded, invalid_input, to_py, Value};
 
 pub(crate) fn params_map(p: &Params) -> BTreeMap<&'static str, f64> {
@@ -51,58 +53,40 @@ pub(crate) fn parameter_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     })
 }
 
-/// Loads and validates a parameter file (TOML, or JSON for `.json`); its
-/// keys replace those of `base` (default: the default parameters).
+/// The task configuration of the environment's keyword arguments `kwargs`
+/// (names, defaults and checks: `TaskArgs` of the core), as a mapping.
 #[pyfunction]
-#[pyo3(signature = (path, base=None))]
-pub(crate) fn load_params(
-    path: std::path::PathBuf,
-    base: Option<BTreeMap<String, f64>>,
-) -> PyResult<BTreeMap<&'static str, f64>> {
-    guarded("load_params", || {
-        let base = params_from(base).map_err(to_py)?;
-        Params::load_over(&base, &path).map(|p| params_map(&p)).map_err(to_py)
+pub(crate) fn task_config<'py>(py: Python<'py>, kwargs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    guarded("task_config", || {
+        let args: TaskArgs = from_python(kwargs, "arguments")?;
+        to_python(py, &args.resolve().map_err(to_py)?)
     })
 }
 
-/// The default parameters with the shipped valve file `name` applied.
+/// The default of every keyword argument of the environments, by name.
 #[pyfunction]
-pub(crate) fn valve_params(name: &str) -> PyResult<BTreeMap<&'static str, f64>> {
-    guarded("valve_params", || Params::preset(name).map(|p| params_map(&p)).map_err(to_py))
+pub(crate) fn default_task_args(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    guarded("default_task_args", || to_python(py, &TaskArgs::default()))
 }
 
-/// The shipped gain set `set` ("printed", "matched" or "noise-matched") for the valve file `valve`, as JSON.
+/// The gains of every analytic controller for the keyword arguments'
+/// `gains` and `valve` (a shipped set for the valve, or a gain file).
 #[pyfunction]
-pub(crate) fn shipped_gains(set: &str, valve: &str) -> PyResult<String> {
-    guarded("shipped_gains", || {
-        let set: GainSet = set.parse().map_err(to_py)?;
-        let gains = ControllerGains::shipped(set, valve).map_err(to_py)?;
-        Ok(serde_json::to_string(&gains).expect("gains serialize"))
+pub(crate) fn resolve_gains<'py>(py: Python<'py>, kwargs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    guarded("resolve_gains", || {
+        let args: TaskArgs = from_python(kwargs, "arguments")?;
+        to_python(py, &args.resolve_gains().map_err(to_py)?)
     })
 }
 
-/// The sensors `spec` ("ideal", "default" or a sensor file, TOML), as JSON.
+/// Every nominal parameter for the keyword arguments' `params` and `valve`
+/// (the valve file's parameters under a parameter file or mapping), validated.
 #[pyfunction]
-pub(crate) fn sensors(spec: &str) -> PyResult<String> {
-    guarded("sensors", || {
-        let sensors = fvvha_plant::physics::sensors::SensorConfig::resolve(spec).map_err(to_py)?;
-        Ok(serde_json::to_string(&sensors).expect("sensors serialize"))
+pub(crate) fn resolve_params<'py>(py: Python<'py>, kwargs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    guarded("resolve_params", || {
+        let args: TaskArgs = from_python(kwargs, "arguments")?;
+        to_python(py, &args.resolve_params().map_err(to_py)?)
     })
-}
-
-/// A validated gain file (TOML), as JSON.
-#[pyfunction]
-pub(crate) fn load_gains(path: std::path::PathBuf) -> PyResult<String> {
-    guarded("load_gains", || {
-        let gains = ControllerGains::load(&path).map_err(to_py)?;
-        Ok(serde_json::to_string(&gains).expect("gains serialize"))
-    })
-}
-
-/// Validates a parameter mapping (unknown names and invalid values raise).
-#[pyfunction]
-pub(crate) fn validate_params(params: BTreeMap<String, f64>) -> PyResult<BTreeMap<&'static str, f64>> {
-    guarded("validate_params", || params_from(Some(params)).map(|p| params_map(&p)).map_err(to_py))
 }
 
 /// The plant's right-hand side d(state)/dt at valve opening `valve_opening`

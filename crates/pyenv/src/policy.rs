@@ -5,6 +5,7 @@ use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
+use crate::convert::to_python;
 use crate::errors::{detached, guarded, invalid_input, policy_to_py, Value};
 
 /// An exported policy (`python -m agents.export`), evaluated in Rust.
@@ -33,17 +34,15 @@ impl NativePolicy {
     fn env_id(&self) -> PyResult<String> {
         guarded("NativePolicy.env_id", || Ok(self.policy.metadata().env_id.clone()))
     }
-    /// The keyword arguments of the training run, as JSON.
+    /// The keyword arguments of the training run, as the file records them.
     #[getter]
-    fn env_kwargs(&self) -> PyResult<String> {
-        guarded("NativePolicy.env_kwargs", || Ok(self.policy.metadata().env_kwargs.to_string()))
+    fn env_kwargs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        guarded("NativePolicy.env_kwargs", || to_python(py, &self.policy.metadata().env_kwargs))
     }
-    /// The resolved task configuration of the training run, as JSON.
+    /// The resolved task configuration of the training run.
     #[getter]
-    fn task_config(&self) -> PyResult<String> {
-        guarded("NativePolicy.task_config", || {
-            Ok(serde_json::to_string(self.policy.task_config()).expect("the task configuration serializes"))
-        })
+    fn task_config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        guarded("NativePolicy.task_config", || to_python(py, self.policy.task_config()))
     }
     #[getter]
     fn observation_names(&self) -> PyResult<Vec<String>> {

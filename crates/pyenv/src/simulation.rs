@@ -1,17 +1,16 @@
 //! `simulate`: the task's baseline, or a native policy on top of it, run
 //! for whole cycles and returned as a trajectory and per-cycle metrics.
 
-use std::collections::BTreeMap;
-
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
-use fvvha_plant::task::MAX_CYCLES;
-use fvvha_plant::{Learned, Policy, PolicyError, Task, TaskConfig, Trajectory};
+use fvvha_plant::task::{Termination, MAX_CYCLES};
+use fvvha_plant::{Learned, PolicyError, Task, TaskConfig, Trajectory};
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::batch::termination_code;
-use crate::errors::{detached, guarded, invalid_input, to_py, Value};
+use crate::batch::cycle_info;
+use crate::convert::from_python;
+use crate::errors::{detached, guarded, invalid_input, Value};
 use crate::policy::NativePolicy;
 
 /// The most control ticks of one `simulate` run (2000 s at 50 kHz) and
@@ -32,31 +31,52 @@ const SIMULATE_SLICE_TICKS: u64 = 100_000;
 #[pyo3(signature = (config, cycles=None, seed=0, record_every=1, policy=None))]
 pub(crate) fn simulate<'py>(
     py: Python<'py>,
-    config: &str,
+    config: &Bound<'py, PyAny>,
     cycles: Option<u64>,
     seed: u64,
     record_every: u64,
     policy: Option<PyRef<'py, NativePolicy>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guarded("simulate", || {
+        let mut config: TaskConfig = from_python(config, "config")?;
+        check_request(cycles, record_every)?;
+        if cycles.is_some() {
+            config.cycles = cycles;
+        }
         let policy = policy.map(|p| p.policy.clone());
-        run_simulation(py, config, cycles, seed, record_every, policy)
+        let mut run = detached(py, move || -> Result<Run, PolicyError> {
+            let mut run = match policy {
+                Some(policy) => Run::Learned(Box::new(Learned::new(policy, config)?)),
+                None => Run::Baseline(Box::new(Task::new(config)?)),
+            };
+            run.task_mut().reset(Some(seed))?;
+            Ok(run)
+        })?;
+        let (ticks, samples) = run_size(run.task_mut(), record_every)?;
+        let mut trajectory = Trajectory::with_capacity(samples, record_every);
+        let mut metrics = Vec::new();
+        let termination = run.run(py, ticks, &mut trajectory, &mut metrics)?;
+        let out = PyDict::new(py);
+        out.set_item("trajectory", trajectory_dict(py, trajectory)?)?;
+        let cycles = metrics.iter().map(|m| cycle_info(py, m)).collect::<PyResult<Vec<_>>>()?;
+        out.set_item("cycles", cycles)?;
+        out.set_item("termination", termination.as_ref().map(Termination::name))?;
+        let failure = match termination {
+            Some(Termination::NumericalFailure(message)) => Some(message),
+            _ => None,
+        };
+        out.set_item("failure", failure)?;
+        Ok(out)
     })
 }
 
-fn run_simulation<'py>(
-    py: Python<'py>,
-    config: &str,
-    cycles: Option<u64>,
-    seed: u64,
-    record_every: u64,
-    policy: Option<Policy>,
-) -> PyResult<Bound<'py, PyDict>> {
+/// Refuses a cycle count beyond [`MAX_CYCLES`] and a zero `record_every`.
+fn check_request(cycles: Option<u64>, record_every: u64) -> PyResult<()> {
     if let Some(cycles) = cycles.filter(|c| !(1..=MAX_CYCLES).contains(c)) {
         return Err(invalid_input(
             "cycles",
             Value::Number(cycles as f64),
-            "an integer in [1, 10000]",
+            &format!("an integer in [1, {MAX_CYCLES}]"),
             format!("cycles must be an integer in [1, {MAX_CYCLES}], got {cycles}"),
         ));
     }
@@ -68,28 +88,26 @@ fn run_simulation<'py>(
             "record_every must be an integer >= 1, got 0".into(),
         ));
     }
-    let mut config = TaskConfig::from_json(config).map_err(to_py)?;
-    if cycles.is_some() {
-        config.cycles = cycles;
-    }
-    let mut run = detached(py, move || -> Result<Run, PolicyError> {
-        let mut run = match policy {
-            Some(policy) => Run::Learned(Box::new(Learned::new(policy, config)?)),
-            None => Run::Baseline(Box::new(Task::new(config)?)),
-        };
-        run.task_mut().reset(Some(seed))?;
-        Ok(run)
-    })?;
-    let task = run.task_mut();
+    Ok(())
+}
+
+/// The control ticks of the task's cycles and the samples they record,
+/// refused beyond [`MAX_SIMULATED_TICKS`] and [`MAX_RECORDED_SAMPLES`].
+fn run_size(task: &mut Task, record_every: u64) -> PyResult<(u64, usize)> {
     let cycles = task.cycles();
     let decimation = task.config().decimation;
     // The ticks of ClosedLoop::run_cycles from the start of the episode.
     let sim = task.sim_mut();
     let ticks = (sim.schedule().cycle_start(cycles) / sim.params().control_period()).round() + 1.0;
     if ticks.is_nan() || ticks > MAX_SIMULATED_TICKS {
-        return Err(invalid_input("cycles", Value::Number(cycles as f64), "at most 1e8 control ticks in all", format!(
-            "simulate: {cycles} cycles of this scenario are {ticks:.3e} control ticks; at most {MAX_SIMULATED_TICKS:.0e}"
-        )));
+        return Err(invalid_input(
+            "cycles",
+            Value::Number(cycles as f64),
+            &format!("at most {MAX_SIMULATED_TICKS:.0e} control ticks in all"),
+            format!(
+                "simulate: {cycles} cycles of this scenario are {ticks:.3e} control ticks; at most {MAX_SIMULATED_TICKS:.0e}"
+            ),
+        ));
     }
     // A policy's episode ends with an agent step, up to decimation - 1 ticks later.
     let samples = ((ticks + decimation as f64) / record_every as f64).ceil();
@@ -97,73 +115,22 @@ fn run_simulation<'py>(
         return Err(invalid_input(
             "record_every",
             Value::Number(record_every as f64),
-            "at most 1e6 samples in all",
+            &format!("at most {MAX_RECORDED_SAMPLES:.0e} samples in all"),
             format!(
                 "simulate: recording every {record_every} of {ticks:.3e} ticks is {samples:.3e} samples; at most \
-             {MAX_RECORDED_SAMPLES:.0e} (raise record_every)"
+                 {MAX_RECORDED_SAMPLES:.0e} (raise record_every)"
             ),
         ));
     }
-    let ticks = ticks as u64;
-    let mut trajectory = Trajectory::with_capacity(samples as usize, record_every);
-    let mut metrics = Vec::new();
-    let mut termination = None;
-    match &mut run {
-        Run::Baseline(task) => {
-            let sim = task.sim_mut();
-            let mut done = 0;
-            while done < ticks {
-                let slice = SIMULATE_SLICE_TICKS.min(ticks - done);
-                let (sim, recorder) = (&mut *sim, &mut trajectory);
-                metrics.extend(detached(py, move || sim.run(slice, Some(recorder)))?);
-                done += slice;
-                py.check_signals()?;
-            }
-        }
-        Run::Learned(learned) => {
-            let steps_per_slice = (SIMULATE_SLICE_TICKS / decimation).max(1);
-            loop {
-                let (learned, recorder, metrics) = (&mut **learned, &mut trajectory, &mut metrics);
-                let ended = detached(py, move || -> Result<_, PolicyError> {
-                    for _ in 0..steps_per_slice {
-                        let outcome = learned.step(Some(&mut *recorder))?;
-                        metrics.extend(outcome.completed_cycle);
-                        if outcome.terminated.is_some() || outcome.truncated {
-                            return Ok(Some(outcome.terminated));
-                        }
-                    }
-                    Ok(None)
-                })?;
-                if let Some(ended) = ended {
-                    termination = ended;
-                    break;
-                }
-                py.check_signals()?;
-            }
-        }
-    }
+    Ok((ticks as u64, samples as usize))
+}
+
+/// The recorded channels by name (SI units; commands in valve units).
+fn trajectory_dict(py: Python<'_>, trajectory: Trajectory) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
-    let t = trajectory;
-    for (key, values) in [
-        ("time", t.time),
-        ("lift", t.lift),
-        ("velocity", t.velocity),
-        ("p_b", t.p_b),
-        ("p_c", t.p_c),
-        ("p_d", t.p_d),
-        ("spool", t.spool),
-        ("reference", t.reference),
-        ("command", t.command),
-        ("baseline_command", t.baseline_command),
-    ] {
-        out.set_item(key, values.into_pyarray(py))?;
+    for (name, values) in trajectory.into_channels() {
+        out.set_item(name, values.into_pyarray(py))?;
     }
-    let rows: Vec<BTreeMap<&'static str, f64>> =
-        metrics.iter().map(|m| CycleMetrics::NAMES.iter().copied().zip(m.to_array()).collect()).collect();
-    out.set_item("cycles", rows)?;
-    let (code, message) = termination_code(termination);
-    out.set_item("termination", code)?;
-    out.set_item("failure", message)?;
     Ok(out)
 }
 
@@ -178,6 +145,52 @@ impl Run {
         match self {
             Self::Baseline(task) => task,
             Self::Learned(learned) => learned.task_mut(),
+        }
+    }
+
+    /// Runs `ticks` ticks (the baseline) or the policy's episode, in slices
+    /// of [`SIMULATE_SLICE_TICKS`] with the GIL released, checking for
+    /// KeyboardInterrupt in between; returns how a policy's episode ended.
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        ticks: u64,
+        trajectory: &mut Trajectory,
+        metrics: &mut Vec<CycleMetrics>,
+    ) -> PyResult<Option<Termination>> {
+        match self {
+            Run::Baseline(task) => {
+                let sim = task.sim_mut();
+                let mut done = 0;
+                while done < ticks {
+                    let slice = SIMULATE_SLICE_TICKS.min(ticks - done);
+                    let (sim, recorder) = (&mut *sim, &mut *trajectory);
+                    metrics.extend(detached(py, move || sim.run(slice, Some(recorder)))?);
+                    done += slice;
+                    py.check_signals()?;
+                }
+                Ok(None)
+            }
+            Run::Learned(learned) => {
+                let steps_per_slice = (SIMULATE_SLICE_TICKS / learned.task_mut().config().decimation).max(1);
+                loop {
+                    let (learned, recorder, metrics) = (&mut **learned, &mut *trajectory, &mut *metrics);
+                    let ended = detached(py, move || -> Result<_, PolicyError> {
+                        for _ in 0..steps_per_slice {
+                            let outcome = learned.step(Some(&mut *recorder))?;
+                            metrics.extend(outcome.completed_cycle);
+                            if outcome.terminated.is_some() || outcome.truncated {
+                                return Ok(Some(outcome.terminated));
+                            }
+                        }
+                        Ok(None)
+                    })?;
+                    if let Some(ended) = ended {
+                        return Ok(ended);
+                    }
+                    py.check_signals()?;
+                }
+            }
         }
     }
 }

@@ -31,7 +31,7 @@ pub struct CycleMetrics {
     pub closing_delay_deg: Option<f64>,
     /// Mean of the opening and closing delays \[deg CA\].
     pub delay_deg: Option<f64>,
-    /// RMS of the valve command u \[normalized units\] (control effort).
+    /// RMS of the valve command u \[valve units\] (control effort).
     pub command_rms: f64,
     /// Late closing: from the reference's return to 0 until the valve was
     /// last off its seat (lift above [`OFF_SEAT_LIFT`]) in the cycle \[ms\];
@@ -113,7 +113,7 @@ impl CycleAccumulator {
             peak_lift: 0.0,
             max_landing: None,
             sum_sq_command: 0.0,
-            crossings: HalfLiftCrossings::new(cycle.spec.max_lift),
+            crossings: HalfLiftCrossings::new(cycle.spec.max_lift_m),
             reference_opened: false,
             reference_closed_at: None,
             last_off_seat: None,
@@ -154,10 +154,10 @@ impl CycleAccumulator {
         CycleMetrics {
             cycle: self.cycle.index,
             rpm: self.cycle.spec.rpm,
-            max_lift: self.cycle.spec.max_lift,
+            max_lift: self.cycle.spec.max_lift_m,
             max_abs_error: self.max_abs_error,
             rms_error: (self.sum_sq_error / n).sqrt(),
-            overshoot: (self.peak_lift - self.cycle.spec.max_lift).max(0.0),
+            overshoot: (self.peak_lift - self.cycle.spec.max_lift_m).max(0.0),
             seating_velocity: self.max_landing.unwrap_or(0.0),
             landed: self.max_landing.is_some(),
             opening_delay_deg: opening,

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::closed_loop::metrics::{CycleAccumulator, CycleMetrics};
 use crate::control::{AnyController, Controller};
-use crate::error::{require_finite, Error, Result};
+use crate::error::{count_range, require_finite, Error, Result};
 use crate::physics::ode::{Method, OdeSystem};
 use crate::physics::params::Params;
 use crate::physics::plant::{
@@ -22,7 +22,8 @@ use crate::reference::LiftSchedule;
 /// Substeps per control tick of the default integrator (RK4); chosen by the
 /// accuracy comparison in `tests/integrator_accuracy.rs` (docs/performance.md).
 pub const DEFAULT_SUBSTEPS: usize = 8;
-/// The most substeps per control tick (the accuracy reference uses 512).
+/// The most substeps per control tick (the accuracy reference of
+/// `tests/integrator_accuracy.rs` uses 256).
 pub const MAX_SUBSTEPS: usize = 1024;
 
 /// How the loop is simulated.
@@ -33,8 +34,10 @@ pub struct SimConfig {
     pub method: Method,
     /// Integration substeps per control tick, in [1, [`MAX_SUBSTEPS`]].
     pub substeps: usize,
-    /// Seed of the sensor-noise stream.
-    pub seed: u64,
+    /// Seed of the sensor-noise stream, its only use. Also read as `seed`, so
+    /// that configurations and snapshots written with that name read the same.
+    #[serde(alias = "seed")]
+    pub noise_seed: u64,
     pub sensors: SensorConfig,
     /// Integrate substeps in which the valve stays on its seat with the
     /// cheaper held-valve step (docs/performance.md, Integrator); off, every substep
@@ -47,7 +50,7 @@ impl Default for SimConfig {
         Self {
             method: Method::Rk4,
             substeps: DEFAULT_SUBSTEPS,
-            seed: 0,
+            noise_seed: 0,
             sensors: SensorConfig::default(),
             held_shortcut: true,
         }
@@ -61,14 +64,14 @@ pub struct TickReport {
     pub time: f64,
     /// True plant state at the end of the tick.
     pub state: PlantState,
-    /// Spool position at the end of the tick \[opening units\].
+    /// Spool position at the end of the tick \[valve units\].
     pub spool: f64,
     /// Untuned reference x_1d at the end of the tick \[m\].
     pub reference: f64,
     /// Sensor readings the controller used (start of the tick).
     pub readings: Readings,
     /// The baseline controller's command and the applied command (with the
-    /// residual, clipped to the valve range) \[units\].
+    /// residual, clipped to the valve range) \[valve units\].
     pub baseline_command: f64,
     pub command: f64,
     /// Landing speed if the valve reached its seat in this tick \[m/s\].
@@ -149,13 +152,13 @@ impl<C: Controller> ClosedLoop<C> {
             return Err(Error::InvalidInput {
                 name: "substeps",
                 value: config.substeps as f64,
-                allowed: "an integer in [1, 1024]",
+                allowed: count_range(MAX_SUBSTEPS),
             });
         }
         Ok(Self {
             state: PlantState::at_rest(&params),
             valve: ProportionalValve::new(&params, config.substeps),
-            sensors: Sensors::new(config.sensors, config.seed)?,
+            sensors: Sensors::new(config.sensors, config.noise_seed)?,
             dt: params.control_period(),
             cycle: CycleAccumulator::new(schedule.cycle_at(0.0)),
             tick: 0,
@@ -168,10 +171,10 @@ impl<C: Controller> ClosedLoop<C> {
     }
 
     /// Back to the start: plant at rest, controller reset, noise reseeded.
-    pub fn reset(&mut self, seed: u64) {
+    pub fn reset(&mut self, noise_seed: u64) {
         self.state = PlantState::at_rest(self.model.params());
         self.valve = ProportionalValve::new(self.model.params(), self.config.substeps);
-        self.sensors.reseed(seed);
+        self.sensors.reseed(noise_seed);
         self.controller.reset();
         self.tick = 0;
         self.cycle = CycleAccumulator::new(self.schedule.cycle_at(0.0));
@@ -391,6 +394,28 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// The names of the recorded channels, in the order of [`Self::into_channels`].
+    pub const CHANNEL_NAMES: [&'static str; 10] =
+        ["time", "lift", "velocity", "p_b", "p_c", "p_d", "spool", "reference", "command", "baseline_command"];
+
+    /// The recorded channels with their names ([`Self::CHANNEL_NAMES`]).
+    pub fn into_channels(self) -> [(&'static str, Vec<f64>); 10] {
+        let channels = [
+            self.time,
+            self.lift,
+            self.velocity,
+            self.p_b,
+            self.p_c,
+            self.p_d,
+            self.spool,
+            self.reference,
+            self.command,
+            self.baseline_command,
+        ];
+        let mut names = Self::CHANNEL_NAMES.into_iter();
+        channels.map(|values| (names.next().expect("one name per channel"), values))
+    }
+
     pub fn with_capacity(samples: usize, every: u64) -> Self {
         let v = || Vec::with_capacity(samples);
         Self {

@@ -10,9 +10,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::controller::Controller;
 use super::estimator::{Estimator, EstimatorConfig};
 use super::observer::{Observer, ObserverGains};
-use super::Controller;
 use crate::physics::params::Params;
 use crate::physics::plant::{Model, PlantState};
 use crate::physics::sensors::Readings;
@@ -27,10 +27,10 @@ const M3_PER_CM3: f64 = 1e-6;
 
 /// Gains of the backstepping controller, in the unit convention that makes
 /// the paper's Tables 3-4 usable: SI lengths and velocities, pressures in MPa
-/// inside the controller, valve openings in the normalized units of eq. (13),
-/// and e_f in cm^3 (the whole 12 mm stroke displaces A_C * 12 mm = 1.08 cm^3,
-/// so k_vc = 1 turns one stroke's worth of missing flow into about one unit of
-/// extra opening).
+/// inside the controller, valve openings in valve units (the normalized
+/// openings of eq. 13), and e_f in cm^3 (the whole 12 mm stroke displaces
+/// A_C * 12 mm = 1.08 cm^3, so k_vc = 1 turns one stroke's worth of missing
+/// flow into about one valve unit of extra opening).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BacksteppingGains {
@@ -40,11 +40,11 @@ pub struct BacksteppingGains {
     pub k2s1: f64,
     /// k_2s2 \[MPa/(m/s)\], robust term alpha_2s2 = -k_2s2 z_2, eq. (35).
     pub k2s2: f64,
-    /// k_vs1 \[opening units/MPa\], pressure error to opening, eq. (43).
+    /// k_vs1 \[valve units/MPa\], pressure error to opening, eq. (43).
     pub kvs1: f64,
-    /// k_vs2 \[opening units/MPa\], robust term x_vs2 = -k_vs2 z_3, eq. (50).
+    /// k_vs2 \[valve units/MPa\], robust term x_vs2 = -k_vs2 z_3, eq. (50).
     pub kvs2: f64,
-    /// k_vc \[opening units/cm^3\], integral flow error feedback, eq. (44).
+    /// k_vc \[valve units/cm^3\], integral flow error feedback, eq. (44).
     pub kvc: f64,
     /// Whether k_vc is the gain at 1200 r/min and scales in proportion to
     /// engine speed (e_f integrates over a cycle ten times longer at 120 r/min).
@@ -95,7 +95,7 @@ impl BacksteppingGains {
         let gains = [self.k1, self.k2s1, self.k2s2, self.kvs1, self.kvs2, self.kvc];
         for (&name, value) in names.iter().zip(gains) {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::error::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
+                return Err(crate::error::Error::InvalidInput { name, value, allowed: "finite and >= 0".into() });
             }
         }
         crate::error::require_finite(names[6], self.delay_offset_deg).map(|_| ())
@@ -132,7 +132,7 @@ pub struct BacksteppingConfig {
     /// opening is capped at -[`Self::seat_drain_opening`], so chamber C drains
     /// and the spring seats the valve. Default off (the paper's controller).
     pub seat_logic: bool,
-    /// The drain opening the seat logic keeps at least \[opening units\],
+    /// The drain opening the seat logic keeps at least \[valve units\],
     /// default 0.3: the smallest x_v whose dead-zone inverse (eqs. 52-54,
     /// eps = 0.2) leaves the dead band (a real opening of -0.06), in [0, 10].
     pub seat_drain_opening: f64,
@@ -168,12 +168,13 @@ impl BacksteppingConfig {
     pub fn validate(&self) -> crate::error::Result<()> {
         self.gains.validate()?;
         self.estimator.validate()?;
-        for (name, value, max, allowed) in [
-            ("seat_drain_opening", self.seat_drain_opening, 10.0, "in [0, 10] opening units"),
-            ("seat_creep_time", self.seat_creep_time, 1.0, "in [0, 1] s"),
-            ("seat_settle_time", self.seat_settle_time, 1.0, "in [0, 1] s"),
+        for (name, value, max, unit) in [
+            ("seat_drain_opening", self.seat_drain_opening, 10.0, "valve units"),
+            ("seat_creep_time", self.seat_creep_time, 1.0, "s"),
+            ("seat_settle_time", self.seat_settle_time, 1.0, "s"),
         ] {
             if !(0.0..=max).contains(&value) {
+                let allowed = crate::error::closed_range(0.0, max, unit);
                 return Err(crate::error::Error::InvalidInput { name, value, allowed });
             }
         }
@@ -372,7 +373,7 @@ impl Controller for Backstepping {
 }
 
 impl Backstepping {
-    /// The command with `feedforward` \[opening units\] added to the opening
+    /// The command with `feedforward` \[valve units\] added to the opening
     /// x_v of eq. (41) before the dead-zone inverse (used by BIF+ILC).
     #[inline]
     pub fn command_with_feedforward(
@@ -389,7 +390,7 @@ impl Backstepping {
                 self.finish_cycle(&finished);
             }
             self.cycle = Some(cycle);
-            self.crossings = HalfLiftCrossings::new(cycle.spec.max_lift);
+            self.crossings = HalfLiftCrossings::new(cycle.spec.max_lift_m);
         }
         self.crossings.observe(t, r.lift);
         let model = &self.nominal;

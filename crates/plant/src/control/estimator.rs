@@ -26,7 +26,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{closed_range, Error, Result};
 use crate::physics::plant::Model;
 use crate::physics::sensors::Readings;
 
@@ -107,14 +107,14 @@ impl EstimatorConfig {
             return Err(Error::InvalidInput {
                 name: "estimator.cutoff_hz",
                 value: self.cutoff_hz,
-                allowed: "in (0, 25000] Hz",
+                allowed: format!("in (0, {MAX_CUTOFF_HZ}] Hz").into(),
             });
         }
         if !(0.0..=MAX_PRESSURE_CORRECTION).contains(&self.pressure_correction) {
             return Err(Error::InvalidInput {
                 name: "estimator.pressure_correction",
                 value: self.pressure_correction,
-                allowed: "in [0, 1e6] 1/s",
+                allowed: closed_range(0.0, MAX_PRESSURE_CORRECTION, "1/s"),
             });
         }
         Ok(())

@@ -196,13 +196,6 @@ impl Default for ControllerGains {
     }
 }
 
-/// The valve's lag T_v = T_d + T_s + 2 zeta / w_n \[s\]: dead time, the
-/// one-tick sampling delay and the spool's lag (the rate rules' time scale).
-pub fn valve_lag(p: &Params) -> f64 {
-    let w_n = 2.0 * std::f64::consts::PI * p.valve_natural_frequency;
-    p.valve_dead_time + p.control_period() + 2.0 * p.valve_damping / w_n
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -24,12 +24,12 @@
 use serde::{Deserialize, Serialize};
 
 use super::backstepping::Backstepping;
-use super::gains::valve_lag;
-use super::Controller;
-use crate::error::{Error, Result};
+use super::controller::Controller;
+use crate::error::{closed_range, Error, Result};
 use crate::physics::params::Params;
 use crate::physics::plant::Model;
 use crate::physics::sensors::Readings;
+use crate::physics::valve::valve_lag;
 use crate::reference::{deg_per_second, CycleAt, LiftSchedule, CYCLE_DEG};
 
 /// Width of one feed-forward bin \[deg CA\]: 3.5 ticks at 1200 r/min, 35 at 120 r/min.
@@ -45,7 +45,7 @@ pub struct IlcSettings {
     /// Lead L \[control ticks\]: the feed-forward at a crank angle learns from
     /// the error L ticks later. Allowed 0..=500.
     pub lead_ticks: f64,
-    /// Learning gain gamma \[opening units per mm of lift error\]. Allowed 0..=20.
+    /// Learning gain gamma \[valve units per mm of lift error\]. Allowed 0..=20.
     pub learning_gain: f64,
     /// Time constant of the zero-phase Q-filter \[deg CA\]. Allowed 0.01..=90.
     pub q_filter_deg: f64,
@@ -84,14 +84,14 @@ impl IlcSettings {
 
     pub fn validate(&self) -> Result<()> {
         let fields = [
-            ("ilc.lead_ticks", self.lead_ticks, 0.0, 500.0, "finite, 0 to 500 ticks"),
-            ("ilc.learning_gain", self.learning_gain, 0.0, 20.0, "finite, 0 to 20 opening units per mm"),
-            ("ilc.q_filter_deg", self.q_filter_deg, 0.01, 90.0, "finite, 0.01 to 90 deg CA"),
-            ("ilc.landing_share", self.landing_share, 0.0, 1.0, "finite, 0 to 1"),
+            ("ilc.lead_ticks", self.lead_ticks, 0.0, 500.0, "ticks"),
+            ("ilc.learning_gain", self.learning_gain, 0.0, 20.0, "valve units per mm"),
+            ("ilc.q_filter_deg", self.q_filter_deg, 0.01, 90.0, "deg CA"),
+            ("ilc.landing_share", self.landing_share, 0.0, 1.0, ""),
         ];
-        for (name, value, lo, hi, allowed) in fields {
+        for (name, value, lo, hi, unit) in fields {
             if !(value.is_finite() && (lo..=hi).contains(&value)) {
-                return Err(Error::InvalidInput { name, value, allowed });
+                return Err(Error::InvalidInput { name, value, allowed: closed_range(lo, hi, unit) });
             }
         }
         Ok(())
@@ -103,7 +103,7 @@ impl IlcSettings {
 pub struct Ilc {
     pub settings: IlcSettings,
     dt: f64,
-    /// u_ff per bin \[opening units\], applied in the running cycle.
+    /// u_ff per bin \[valve units\], applied in the running cycle.
     feedforward: Vec<f64>,
     /// Sum and count of the lift error e = x_1d - y \[mm\] per bin in the running cycle.
     error_sum: Vec<f64>,
@@ -131,7 +131,7 @@ impl Ilc {
         self.cycle = None;
     }
 
-    /// The learned feed-forward per bin \[opening units\].
+    /// The learned feed-forward per bin \[valve units\].
     pub fn feedforward(&self) -> &[f64] {
         &self.feedforward
     }
@@ -179,7 +179,7 @@ impl Ilc {
         // The filter spreads the feed-forward past the open event; where x_1d = 0
         // it would push a seated valve onto its seat (or off it), so it is cut
         // there, and faded out over the landing share of the closing ramp.
-        let fade_below = self.settings.landing_share * finished.spec.max_lift;
+        let fade_below = self.settings.landing_share * finished.spec.max_lift_m;
         for (i, u) in self.feedforward.iter_mut().enumerate() {
             let reference = finished.spec.sample((i as f64 + 0.5) * BIN_DEG);
             if reference.lift <= 0.0 {
@@ -273,7 +273,7 @@ mod tests {
         for k in 0..=period_ticks {
             assert_eq!(ilc.command(k as f64 * dt, 0.0, &schedule), 0.0, "nothing learned in the first cycle");
         }
-        // Mid plateau (12 mm error) the feed-forward is 0.5 units/mm * 12 mm.
+        // Mid plateau (12 mm error) the feed-forward is 0.5 valve units/mm * 12 mm.
         let plateau = (90.0 + 120.0) / BIN_DEG;
         assert!((ilc.feedforward()[plateau as usize] - 6.0).abs() < 1e-6);
         assert!(ilc.feedforward()[10].abs() < 1e-9, "closed phase learns nothing");

@@ -2,6 +2,7 @@
 //! reference schedule to a valve command u in [-10, 10].
 
 pub mod backstepping;
+mod controller;
 pub mod estimator;
 pub mod gains;
 pub mod ilc;
@@ -15,22 +16,12 @@ use crate::physics::params::Params;
 use crate::physics::sensors::Readings;
 use crate::reference::LiftSchedule;
 pub use backstepping::{Backstepping, BacksteppingConfig, BacksteppingGains};
+pub use controller::Controller;
 pub use estimator::{Estimator, EstimatorConfig, EstimatorKind};
 pub use gains::{ControllerGains, GainSet};
 pub use ilc::{BifIlc, Ilc, IlcSettings};
 pub use observer::{Observer, ObserverGains};
 pub use pid::{Pid, PidGains};
-
-/// A valve-lift controller.
-pub trait Controller {
-    /// Forgets all internal state (observer, integrators, measured delay).
-    fn reset(&mut self);
-    /// The valve command for the tick starting at `t`.
-    fn command(&mut self, t: f64, readings: &Readings, schedule: &LiftSchedule) -> f64;
-    /// The command actually sent to the valve this tick (the controller's own
-    /// plus an agent's residual, clipped); by default ignored.
-    fn applied(&mut self, _command: f64) {}
-}
 
 /// The controllers of the paper by name, BIF with iterative learning control,
 /// and `None` (command 0: no baseline).

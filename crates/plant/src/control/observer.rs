@@ -89,7 +89,7 @@ impl Observer {
         let g = model.bristle_limit(self.velocity);
         let bristle_target = g.copysign(self.velocity);
         self.bristle =
-            bristle_target + (self.bristle - bristle_target) * crate::physics::math::exp(-self.velocity.abs() / g * dt);
+            bristle_target + (self.bristle - bristle_target) * crate::physics::exp::exp(-self.velocity.abs() / g * dt);
         self.lift += dt * (self.velocity + 2.0 * wo * e1);
         self.velocity += dt * (self.acceleration + wo * wo * e1);
 

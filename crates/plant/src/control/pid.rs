@@ -5,24 +5,25 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::controller::Controller;
 use super::estimator::{Estimator, EstimatorConfig};
-use super::Controller;
 use crate::physics::params::Params;
 use crate::physics::sensors::Readings;
 use crate::physics::valve::{dead_zone_inverse, opening_range};
 use crate::reference::LiftSchedule;
 
 /// PID gains. Units: the error e = x_1d - y in metres, the output is the
-/// desired real valve opening in normalized units (before the dead-zone
-/// inverse), so K_P is in units/m, K_I in units/(m s), K_D in units s/m.
+/// desired real valve opening in valve units (before the dead-zone
+/// inverse), so K_P is in valve units/m, K_I in valve units/(m s), K_D in
+/// valve units s/m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PidGains {
-    /// K_P \[units/m\], paper: 500.
+    /// K_P \[valve units/m\], paper: 500.
     pub kp: f64,
-    /// K_I \[units/(m s)\], paper: 0.5.
+    /// K_I \[valve units/(m s)\], paper: 0.5.
     pub ki: f64,
-    /// K_D \[units s/m\], paper: 0.1.
+    /// K_D \[valve units s/m\], paper: 0.1.
     pub kd: f64,
     /// Time constant of the first-order filter on the derivative \[s\];
     /// assumed 0.2 ms (10 samples), the paper gives none.
@@ -44,7 +45,7 @@ impl PidGains {
             ("pid.derivative_filter", self.derivative_filter),
         ] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::error::Error::InvalidInput { name, value, allowed: "finite and >= 0" });
+                return Err(crate::error::Error::InvalidInput { name, value, allowed: "finite and >= 0".into() });
             }
         }
         Ok(())

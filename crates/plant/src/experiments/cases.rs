@@ -114,7 +114,7 @@ impl Case {
     ) -> Result<Vec<CycleMetrics>> {
         let mut cycles = Vec::new();
         for seed in 0..seeds {
-            let config = SimConfig { sensors, seed, ..SimConfig::default() };
+            let config = SimConfig { sensors, noise_seed: seed, ..SimConfig::default() };
             cycles.extend(self.run(kind, params, gains, options, config)?);
         }
         Ok(cycles)

@@ -47,7 +47,7 @@ use argmin::solver::neldermead::NelderMead;
 use crate::closed_loop::metrics::CycleMetrics;
 use crate::closed_loop::sim::{ClosedLoop, SimConfig};
 use crate::control::backstepping::BacksteppingGains;
-use crate::control::gains::{valve_lag, ControllerGains};
+use crate::control::gains::ControllerGains;
 use crate::control::ilc::IlcSettings;
 use crate::control::pid::PidGains;
 use crate::control::{AnyController, ControllerKind, ControllerOptions};
@@ -56,6 +56,7 @@ use crate::physics::ode::Method;
 use crate::physics::params::Params;
 use crate::physics::plant::Model;
 use crate::physics::sensors::SensorConfig;
+use crate::physics::valve::valve_lag;
 use crate::reference::{CycleSpec, LiftSchedule};
 
 /// Settling cycles before the scored one.
@@ -187,14 +188,14 @@ impl TuningObjective {
         let p = &self.params;
         let t_v = valve_lag(p);
         let model = Model::new(*p).expect("validated parameters");
-        // Valve flow gain at half the supply-to-drain drop [m^3/s per opening unit].
+        // Valve flow gain at half the supply-to-drain drop [m^3/s per valve unit].
         let k_q = model.valve_flow_per_opening(0.5 * (p.p_h - p.p_l));
         let (lambda_p, lambda_v, k1) = (0.8 / t_v, 0.5 / t_v, 0.4 / t_v);
         // lambda_v = A_C k_2 / m with k_2 in MPa/(m/s) (eqs. 31-35).
         let k2 = lambda_v * p.m / (p.a_c * 1e6);
-        // lambda_p = (beta_e / V_C) K_q k_vs with k_vs in units/MPa (eqs. 41-43).
+        // lambda_p = (beta_e / V_C) K_q k_vs with k_vs in valve units/MPa (eqs. 41-43).
         let kvs = lambda_p * 1e6 / (p.beta_e / p.v_c * k_q);
-        // k_vc: a hundredth of an opening unit per valve lag's worth of flow
+        // k_vc: a hundredth of a valve unit per valve lag's worth of flow
         // [cm^3] (assumed: larger k_vc drives the valve to its stroke end).
         let kvc = 0.01 / (k_q * t_v / 1e-6);
         // PID: K_P puts the lift loop at k_1 (lift rate = K_q K_P e / A_C); the
@@ -277,7 +278,7 @@ impl TuningObjective {
             let schedule = LiftSchedule::steady(spec)?;
             let config = SimConfig {
                 sensors: self.setup.sensors,
-                seed,
+                noise_seed: seed,
                 method: self.setup.method,
                 substeps: self.setup.substeps,
                 ..SimConfig::default()

@@ -31,7 +31,7 @@ pub trait Lane:
     fn abs(self) -> Self;
     /// The magnitude of `self` with the sign of `sign` (as `f64::copysign`).
     fn copysign(self, sign: Self) -> Self;
-    /// e^x by [`crate::physics::math::exp`] on each lane.
+    /// e^x by [`crate::physics::exp::exp`] on each lane.
     fn exp(self) -> Self;
     fn lt(self, other: Self) -> Self::Mask;
     fn le(self, other: Self) -> Self::Mask;
@@ -85,7 +85,7 @@ impl Lane for f64 {
     }
     #[inline(always)]
     fn exp(self) -> Self {
-        crate::physics::math::exp(self)
+        crate::physics::exp::exp(self)
     }
     #[inline(always)]
     fn lt(self, other: Self) -> bool {
@@ -242,8 +242,9 @@ impl Lane for F64x4 {
     }
     #[inline(always)]
     fn exp(self) -> Self {
-        use crate::physics::math::{exp, exp_in_table_range, exp_reduced, exp_scale};
-        if !Self::all(exp_in_table_range(self)) {
+        use crate::physics::exp::{exp, exp_reduced, exp_scale, TABLE_PATH_HIGH, TABLE_PATH_LOW};
+        let in_table = Self::both(self.gt(Self::splat(TABLE_PATH_LOW)), || self.lt(Self::splat(TABLE_PATH_HIGH)));
+        if !Self::all(in_table) {
             return Self::from_array(self.to_array().map(exp));
         }
         let (shifted, expm1) = exp_reduced(self);
@@ -340,8 +341,8 @@ mod tests {
                 check("sqrt", lanes_a.abs().sqrt(), &|x, _| x.abs().sqrt());
                 check("copysign", lanes_a.copysign(lanes_b), &|x, y| x.copysign(y));
                 check("neg", -lanes_a, &|x, _| -x);
-                check("exp", (lanes_a * 1e-3).exp(), &|x, _| crate::physics::math::exp(x * 1e-3));
-                check("exp far", (lanes_a * 3.0).exp(), &|x, _| crate::physics::math::exp(x * 3.0));
+                check("exp", (lanes_a * 1e-3).exp(), &|x, _| crate::physics::exp::exp(x * 1e-3));
+                check("exp far", (lanes_a * 3.0).exp(), &|x, _| crate::physics::exp::exp(x * 3.0));
                 check("clamp", lanes_a.clamp(F64x4::splat(-2.0), F64x4::splat(7.0)), &|x, _| x.clamp(-2.0, 7.0));
                 let pick = |mask: Mask4| F64x4::pick(mask, || lanes_a, || lanes_b);
                 check("lt", pick(lanes_a.lt(lanes_b)), &|x, y| if x < y { x } else { y });

@@ -2,6 +2,7 @@
 //! the proportional valve, the sensors, the integrators and the arithmetic
 //! and random sources they share. Imports only [`crate::error`].
 
+pub mod exp;
 pub mod lanes;
 pub mod math;
 pub mod ode;

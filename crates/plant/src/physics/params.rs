@@ -6,7 +6,8 @@
 //! struct, its `Default`, its doc lines, [`Params::validate`] and the metadata
 //! table [`FIELDS`] are all generated from that one table, so the documented
 //! defaults cannot drift from the code. All values are SI unless the unit says
-//! otherwise; valve openings are in the paper's normalized units ([-10, 10]).
+//! otherwise; valve openings are in valve units, the paper's normalized
+//! openings ([-10, 10]).
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -136,7 +137,7 @@ define_params! {
     c_db: "C_dB", "m^2 per unit of A_vB", 2e-7, [1e-10, 1e-4], "paper Table 1";
     c_dc: "C_dC", "m^2 per unit of omega*x_v", 1e-7, [1e-10, 1e-4], "paper Table 1";
     c_dd: "C_dD", "m^2 per unit of A_vD", 2e-7, [1e-10, 1e-4], "paper Table 1";
-    omega: "omega", "area units per unit opening", 12.489, [1e-2, 1e4], "paper Table 1";
+    omega: "omega", "area units per valve unit", 12.489, [1e-2, 1e4], "paper Table 1";
     c_lb: "C_lB", "m^3/(s Pa)", 5e-13, [0.0, 1e-9], "paper Table 1";
     c_ld: "C_lD", "m^3/(s Pa)", 5e-13, [0.0, 1e-9], "paper Table 1";
     sigma0: "sigma_0", "N/m", 4.0e5, [1e-9, 1e9], "paper Table 1 (bristle stiffness)";
@@ -172,15 +173,15 @@ define_params! {
     valve_dead_time: "T_d", "s", 3e-4, [0.0, 1e-2], "assumed: high-response proportional valves have a few hundred us of dead time (docs/physics.md, The valve)";
     valve_natural_frequency: "f_n", "Hz", 200.0, [1.0, 1e5], "assumed: such valves have a 100-300 Hz spool (docs/physics.md, The valve)";
     valve_damping: "zeta", "-", 0.7, [0.1, 10.0], "assumed: a well-damped spool, as such valves are specified";
-    spool_limit: "x_v'max", "opening units", 10.0, [1.0, 1e6], "paper section 3 (spool standardized to [-10, 10]; 1e6 takes the stops out)";
-    dead_band_pos: "b+", "opening units", 2.55, [1e-3, 100.0], "paper eq. (13) (25.5 % positive dead zone)";
-    dead_band_neg: "b-", "opening units", -2.5, [-100.0, -1e-3], "paper eq. (13) (-25 % negative dead zone)";
+    spool_limit: "x_v'max", "valve units", 10.0, [1.0, 1e6], "paper section 3 (spool standardized to [-10, 10]; 1e6 takes the stops out)";
+    dead_band_pos: "b+", "valve units", 2.55, [1e-3, 100.0], "paper eq. (13) (25.5 % positive dead zone)";
+    dead_band_neg: "b-", "valve units", -2.5, [-100.0, -1e-3], "paper eq. (13) (-25 % negative dead zone)";
     // --- dead-zone inverse, Table 2 ----------------------------------------
     dzi_m_r: "m_r", "-", 1.0, [1e-2, 100.0], "paper Table 2";
     dzi_m_l: "m_l", "-", 1.0, [1e-2, 100.0], "paper Table 2";
-    dzi_b_r: "b_r", "opening units", 2.55, [1e-3, 100.0], "paper Table 2";
-    dzi_b_l: "b_l", "opening units", -2.5, [-100.0, -1e-3], "paper Table 2";
-    dzi_eps: "epsilon", "opening units", 0.2, [1e-3, 10.0], "paper Table 2";
+    dzi_b_r: "b_r", "valve units", 2.55, [1e-3, 100.0], "paper Table 2";
+    dzi_b_l: "b_l", "valve units", -2.5, [-100.0, -1e-3], "paper Table 2";
+    dzi_eps: "epsilon", "valve units", 0.2, [1e-3, 10.0], "paper Table 2";
     // --- sampling ------------------------------------------------------------
     sample_rate: "sr", "1/s", 50000.0, [1e3, 1e6], "paper section 4.1 (50 kHz control)";
 }
@@ -188,8 +189,8 @@ define_params! {
 /// The fields of each cross-field constraint of [`Params::validate`], as its
 /// [`Error::InconsistentParameters`] names them. Every constraint compares
 /// fields linearly, so over a box of factor ranges it is tightest at a corner.
-pub const CROSS_FIELD_CONSTRAINTS: [&str; 4] =
-    ["p_l, p_h", "p_min, p_l", "dead_band_pos, dead_band_neg, spool_limit", "x_max, stroke_end"];
+pub const CROSS_FIELD_CONSTRAINTS: [&[&str]; 4] =
+    [&["p_l", "p_h"], &["p_min", "p_l"], &["dead_band_pos", "dead_band_neg", "spool_limit"], &["x_max", "stroke_end"]];
 
 impl Params {
     /// Checks every field against its range and the cross-field constraints.
@@ -200,7 +201,8 @@ impl Params {
                 return Err(Error::InvalidParameter { field: info.name, value, allowed: info.rule.allowed() });
             }
         }
-        let inconsistent = |fields: &'static str, reason: String| Err(Error::InconsistentParameters { fields, reason });
+        let inconsistent =
+            |fields: &'static [&'static str], reason: String| Err(Error::InconsistentParameters { fields, reason });
         let [pressures, low_pressures, dead_band, stroke] = CROSS_FIELD_CONSTRAINTS;
         if self.p_l >= self.p_h {
             return inconsistent(pressures, format!("P_l = {} Pa must be below P_h = {} Pa", self.p_l, self.p_h));
@@ -383,15 +385,15 @@ mod tests {
 
     /// The bounds whose value breaks a cross-field constraint of the
     /// defaults (the other field of the pair is named instead).
-    const INCONSISTENT_AT_BOUND: [(&str, &str, &str); 8] = [
-        ("p_h", "min", "p_l, p_h"),
-        ("p_l", "max", "p_l, p_h"),
-        ("p_min", "max", "p_min, p_l"),
-        ("x_max", "max", "x_max, stroke_end"),
-        ("stroke_end", "min", "x_max, stroke_end"),
-        ("spool_limit", "min", "dead_band_pos, dead_band_neg, spool_limit"),
-        ("dead_band_pos", "max", "dead_band_pos, dead_band_neg, spool_limit"),
-        ("dead_band_neg", "min", "dead_band_pos, dead_band_neg, spool_limit"),
+    const INCONSISTENT_AT_BOUND: [(&str, &str, &[&str]); 8] = [
+        ("p_h", "min", &["p_l", "p_h"]),
+        ("p_l", "max", &["p_l", "p_h"]),
+        ("p_min", "max", &["p_min", "p_l"]),
+        ("x_max", "max", &["x_max", "stroke_end"]),
+        ("stroke_end", "min", &["x_max", "stroke_end"]),
+        ("spool_limit", "min", &["dead_band_pos", "dead_band_neg", "spool_limit"]),
+        ("dead_band_pos", "max", &["dead_band_pos", "dead_band_neg", "spool_limit"]),
+        ("dead_band_neg", "min", &["dead_band_pos", "dead_band_neg", "spool_limit"]),
     ];
 
     #[test]

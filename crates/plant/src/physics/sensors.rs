@@ -34,7 +34,7 @@ pub struct SensorConfig {
     pub p_b: Channel,
     pub p_c: Channel,
     pub p_d: Channel,
-    /// Proportional-valve spool position \[opening units\] ("Valve Dis" in the paper).
+    /// Proportional-valve spool position \[valve units\] ("Valve Dis" in the paper).
     pub spool: Channel,
 }
 
@@ -45,7 +45,7 @@ const ADC_STEPS: f64 = 65_536.0;
 const LIFT_RANGE: f64 = 16e-3;
 /// Pressure transducer range \[Pa\] (assumed: 0-25 MPa, above the 20 MPa supply P_h).
 const PRESSURE_RANGE: f64 = 25e6;
-/// Spool position range \[opening units\]: the stops at +-10 (paper section 3).
+/// Spool position range \[valve units\]: the stops at +-10 (paper section 3).
 const SPOOL_RANGE: f64 = 20.0;
 
 impl SensorConfig {
@@ -58,8 +58,8 @@ impl SensorConfig {
     /// Noise (standard deviations; assumed, typical of the sensor classes, the
     /// paper gives none): lift 5 um (0.03 % of a 16 mm eddy-current or LVDT
     /// range), pressures 5 kPa (0.02 % of a 25 MPa transducer), spool 0.01
-    /// units (0.05 % of its travel). Quantization: a 16-bit ADC over each
-    /// range (0.24 um, 381 Pa, 3.1e-4 units).
+    /// valve units (0.05 % of its travel). Quantization: a 16-bit ADC over each
+    /// range (0.24 um, 381 Pa, 3.1e-4 valve units).
     pub fn realistic() -> Self {
         let pressure = Channel { noise_std: 5e3, quantum: PRESSURE_RANGE / ADC_STEPS };
         Self {
@@ -78,7 +78,7 @@ impl SensorConfig {
             "default" => Ok(Self::realistic()),
             _ if Path::new(spec).is_file() => Self::load(spec),
             _ => Err(Error::InvalidChoice {
-                name: "sensors",
+                name: "sensor_noise",
                 value: spec.to_string(),
                 allowed: "\"ideal\", \"default\" or a sensor file (TOML)",
             }),
@@ -110,16 +110,20 @@ impl SensorConfig {
 
     pub fn validate(&self) -> Result<()> {
         let channels = [
-            ("sensors.lift", self.lift),
-            ("sensors.p_b", self.p_b),
-            ("sensors.p_c", self.p_c),
-            ("sensors.p_d", self.p_d),
-            ("sensors.spool", self.spool),
+            ("sensor_noise.lift", self.lift),
+            ("sensor_noise.p_b", self.p_b),
+            ("sensor_noise.p_c", self.p_c),
+            ("sensor_noise.p_d", self.p_d),
+            ("sensor_noise.spool", self.spool),
         ];
         for (name, channel) in channels {
             for value in [channel.noise_std, channel.quantum] {
                 if !(value.is_finite() && value >= 0.0) {
-                    return Err(Error::InvalidInput { name, value, allowed: "noise_std and quantum finite and >= 0" });
+                    return Err(Error::InvalidInput {
+                        name,
+                        value,
+                        allowed: "noise_std and quantum finite and >= 0".into(),
+                    });
                 }
             }
         }

@@ -38,9 +38,16 @@ pub fn opening_range(p: &Params) -> (f64, f64) {
 /// Phi_r = e^{x/eps} / (e^{x/eps} + e^{-x/eps}) = 1 / (1 + e^{-2x/eps}) and Phi_l = 1 - Phi_r.
 #[inline]
 pub fn dead_zone_inverse(x_v: f64, p: &Params) -> f64 {
-    let phi_r = 1.0 / (1.0 + crate::physics::math::exp(-2.0 * x_v / p.dzi_eps));
+    let phi_r = 1.0 / (1.0 + crate::physics::exp::exp(-2.0 * x_v / p.dzi_eps));
     let phi_l = 1.0 - phi_r;
     (x_v + p.dzi_m_r * p.dzi_b_r) / p.dzi_m_r * phi_r + (x_v + p.dzi_m_l * p.dzi_b_l) / p.dzi_m_l * phi_l
+}
+
+/// The valve's lag T_v = T_d + T_s + 2 zeta / w_n \[s\]: dead time, the
+/// one-tick sampling delay and the spool's lag (the rate rules' time scale).
+pub fn valve_lag(p: &Params) -> f64 {
+    let w_n = 2.0 * std::f64::consts::PI * p.valve_natural_frequency;
+    p.valve_dead_time + p.control_period() + 2.0 * p.valve_damping / w_n
 }
 
 /// exp(A h) for the spool's A = [[0, 1], [-w^2, -2 zeta w]], by scaling and
@@ -74,7 +81,7 @@ pub struct ProportionalValve {
     pub(crate) next: usize,
     /// The delayed command the spool is moving towards in this tick.
     pub(crate) active_command: f64,
-    /// Spool position x_v' \[opening units\] and velocity \[units/s\].
+    /// Spool position x_v' \[valve units\] and velocity \[valve units/s\].
     pub spool: f64,
     pub spool_velocity: f64,
     /// exp(A h/2) for the integration substep h.

@@ -5,11 +5,12 @@
 
 use std::path::Path;
 
+use safetensors::tensor::Metadata;
 use safetensors::{Dtype, SafeTensors};
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
 
-use super::PolicyError;
+use super::error::PolicyError;
 use crate::task::TaskConfig;
 
 /// The `__metadata__` key whose value is the JSON of [`PolicyMetadata`].
@@ -155,105 +156,157 @@ impl PolicyFile {
 
     /// Parses the bytes of a file; errors carry an empty path until [`PolicyError::in_file`].
     fn parse(bytes: &[u8]) -> Result<Self, PolicyError> {
-        let container = |message: String| PolicyError::Container { path: String::new(), message };
-        let metadata_error = |message: String| PolicyError::Metadata { path: String::new(), message };
-        let tensors = SafeTensors::deserialize(bytes).map_err(|e| container(e.to_string()))?;
-        let (header_len, header) = SafeTensors::read_metadata(bytes).map_err(|e| container(e.to_string()))?;
-        let text = header
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(METADATA_KEY))
-            .ok_or_else(|| metadata_error(format!("no `{METADATA_KEY}` entry: not an exported policy")))?;
-        let metadata: PolicyMetadata = serde_json::from_str(text).map_err(|e| metadata_error(e.to_string()))?;
-        if metadata.format_version != FORMAT_VERSION {
-            return Err(metadata_error(format!(
-                "format_version {} (this version reads {FORMAT_VERSION})",
-                metadata.format_version
-            )));
-        }
+        let tensors = SafeTensors::deserialize(bytes).map_err(|e| container_error(e.to_string()))?;
+        let (header_len, header) = SafeTensors::read_metadata(bytes).map_err(|e| container_error(e.to_string()))?;
+        let metadata = parse_metadata(&header)?;
         // The data section follows the 8-byte length and the header.
-        let data = &bytes[8 + header_len..];
-        let digest = hex(&Sha256::digest(data));
-        if digest != metadata.data_sha256 {
-            return Err(container(format!(
-                "the tensor data's SHA-256 is {digest}, the metadata records {}: the file was altered",
-                metadata.data_sha256
-            )));
-        }
-
-        let tensor = |name: &str, dtype: Dtype| {
-            let view = tensors
-                .tensor(name)
-                .map_err(|_| PolicyError::MissingTensor { path: String::new(), tensor: name.to_string() })?;
-            if view.dtype() != dtype {
-                return Err(PolicyError::TensorShape {
-                    path: String::new(),
-                    tensor: name.to_string(),
-                    problem: format!("dtype {:?}, expected {dtype:?}", view.dtype()),
-                });
-            }
-            Ok((view.data(), view.shape().to_vec()))
-        };
-        let f32s = |name: &str| -> Result<(Vec<f32>, Vec<usize>), PolicyError> {
-            let (data, shape) = tensor(name, Dtype::F32)?;
-            let values = data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-            Ok((values, shape))
-        };
-        let f64s = |name: &str| -> Result<(Vec<f64>, Vec<usize>), PolicyError> {
-            let (data, shape) = tensor(name, Dtype::F64)?;
-            let values = data.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))).collect();
-            Ok((values, shape))
-        };
-        let shape_error = |tensor: &str, problem: String| PolicyError::TensorShape {
-            path: String::new(),
-            tensor: tensor.to_string(),
-            problem,
-        };
-        let vector_of = |name: &str, shape: &[usize], len: usize| {
-            if shape == [len] {
-                Ok(())
-            } else {
-                Err(shape_error(name, format!("shape {shape:?}, expected [{len}]")))
-            }
-        };
-
-        if metadata.layers.is_empty() {
-            return Err(metadata_error("no layers".into()));
-        }
-        let obs_dim = metadata.observation_names.len();
-        if obs_dim == 0 {
-            return Err(metadata_error("no observation_names".into()));
-        }
-        let mut layers = Vec::with_capacity(metadata.layers.len());
-        let mut inputs = obs_dim;
-        for index in 0..metadata.layers.len() {
-            let (weight_key, bias_key) = (weight_name(index), bias_name(index));
-            let (weight, shape) = f32s(&weight_key)?;
-            let &[rows, columns] = shape.as_slice() else {
-                return Err(shape_error(&weight_key, format!("shape {shape:?}, expected [outputs, {inputs}]")));
-            };
-            if columns != inputs || rows == 0 {
-                return Err(shape_error(&weight_key, format!("shape {shape:?}, expected [outputs, {inputs}]")));
-            }
-            let (bias, shape) = f32s(&bias_key)?;
-            vector_of(&bias_key, &shape, rows)?;
-            layers.push((weight, rows, columns, bias));
-            inputs = rows;
-        }
-        let (low, shape) = f32s(ACTION_LOW)?;
-        vector_of(ACTION_LOW, &shape, inputs)?;
-        let (high, shape) = f32s(ACTION_HIGH)?;
-        vector_of(ACTION_HIGH, &shape, inputs)?;
-        let mean_var = match metadata.normalization {
-            None => None,
-            Some(_) => {
-                let (mean, shape) = f64s(OBSERVATION_MEAN)?;
-                vector_of(OBSERVATION_MEAN, &shape, obs_dim)?;
-                let (var, shape) = f64s(OBSERVATION_VAR)?;
-                vector_of(OBSERVATION_VAR, &shape, obs_dim)?;
-                Some((mean, var))
-            }
-        };
+        check_digest(&bytes[8 + header_len..], &metadata.data_sha256)?;
+        let tensors = Tensors(tensors);
+        let layers = read_layers(&tensors, &metadata)?;
+        // The action bounds have the last layer's outputs (`read_layers` refuses no layers).
+        let action_dim = layers.last().map_or(0, |&(_, rows, _, _)| rows);
+        let low = tensors.f32_vector(ACTION_LOW, action_dim)?;
+        let high = tensors.f32_vector(ACTION_HIGH, action_dim)?;
+        let mean_var = read_normalization(&tensors, &metadata)?;
         Ok(Self { metadata, layers, mean_var, low, high })
+    }
+}
+
+fn container_error(message: String) -> PolicyError {
+    PolicyError::Container { path: String::new(), message }
+}
+
+fn metadata_error(message: String) -> PolicyError {
+    PolicyError::Metadata { path: String::new(), message }
+}
+
+fn shape_error(tensor: &str, problem: String) -> PolicyError {
+    PolicyError::TensorShape { path: String::new(), tensor: tensor.to_string(), problem }
+}
+
+/// The policy's metadata from the container's header: present, of the
+/// metadata's shape and of the format version this crate reads.
+fn parse_metadata(header: &Metadata) -> Result<PolicyMetadata, PolicyError> {
+    let text = header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get(METADATA_KEY))
+        .ok_or_else(|| metadata_error(format!("no `{METADATA_KEY}` entry: not an exported policy")))?;
+    let metadata: PolicyMetadata = serde_json::from_str(text).map_err(|e| metadata_error(e.to_string()))?;
+    if metadata.format_version != FORMAT_VERSION {
+        return Err(metadata_error(format!(
+            "format_version {} (this version reads {FORMAT_VERSION})",
+            metadata.format_version
+        )));
+    }
+    Ok(metadata)
+}
+
+/// Checks the data section against the SHA-256 the metadata `recorded`.
+fn check_digest(data: &[u8], recorded: &str) -> Result<(), PolicyError> {
+    let digest = hex(&Sha256::digest(data));
+    if digest != recorded {
+        return Err(container_error(format!(
+            "the tensor data's SHA-256 is {digest}, the metadata records {recorded}: the file was altered"
+        )));
+    }
+    Ok(())
+}
+
+/// The dense layers' weights and biases as [`PolicyFile::layers`] holds
+/// them, each layer taking the previous one's outputs (the first the
+/// observation).
+fn read_layers(
+    tensors: &Tensors,
+    metadata: &PolicyMetadata,
+) -> Result<Vec<(Vec<f32>, usize, usize, Vec<f32>)>, PolicyError> {
+    if metadata.layers.is_empty() {
+        return Err(metadata_error("no layers".into()));
+    }
+    let obs_dim = metadata.observation_names.len();
+    if obs_dim == 0 {
+        return Err(metadata_error("no observation_names".into()));
+    }
+    let mut layers = Vec::with_capacity(metadata.layers.len());
+    let mut inputs = obs_dim;
+    for index in 0..metadata.layers.len() {
+        let (weight_key, bias_key) = (weight_name(index), bias_name(index));
+        let (weight, shape) = tensors.f32s(&weight_key)?;
+        let &[rows, columns] = shape.as_slice() else {
+            return Err(shape_error(&weight_key, format!("shape {shape:?}, expected [outputs, {inputs}]")));
+        };
+        if columns != inputs || rows == 0 {
+            return Err(shape_error(&weight_key, format!("shape {shape:?}, expected [outputs, {inputs}]")));
+        }
+        let bias = tensors.f32_vector(&bias_key, rows)?;
+        layers.push((weight, rows, columns, bias));
+        inputs = rows;
+    }
+    Ok(layers)
+}
+
+/// The observation's mean and variance, if the metadata normalizes it.
+fn read_normalization(
+    tensors: &Tensors,
+    metadata: &PolicyMetadata,
+) -> Result<Option<(Vec<f64>, Vec<f64>)>, PolicyError> {
+    let obs_dim = metadata.observation_names.len();
+    match metadata.normalization {
+        None => Ok(None),
+        Some(_) => {
+            let mean = tensors.f64_vector(OBSERVATION_MEAN, obs_dim)?;
+            let var = tensors.f64_vector(OBSERVATION_VAR, obs_dim)?;
+            Ok(Some((mean, var)))
+        }
+    }
+}
+
+/// The container's tensors by name, each checked for its dtype (and, as a
+/// vector, its length) as it is read.
+struct Tensors<'data>(SafeTensors<'data>);
+
+impl Tensors<'_> {
+    fn bytes(&self, name: &str, dtype: Dtype) -> Result<(&[u8], Vec<usize>), PolicyError> {
+        let view = self
+            .0
+            .tensor(name)
+            .map_err(|_| PolicyError::MissingTensor { path: String::new(), tensor: name.to_string() })?;
+        if view.dtype() != dtype {
+            return Err(shape_error(name, format!("dtype {:?}, expected {dtype:?}", view.dtype())));
+        }
+        Ok((view.data(), view.shape().to_vec()))
+    }
+
+    fn f32s(&self, name: &str) -> Result<(Vec<f32>, Vec<usize>), PolicyError> {
+        let (data, shape) = self.bytes(name, Dtype::F32)?;
+        let values = data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        Ok((values, shape))
+    }
+
+    fn f64s(&self, name: &str) -> Result<(Vec<f64>, Vec<usize>), PolicyError> {
+        let (data, shape) = self.bytes(name, Dtype::F64)?;
+        let values = data.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))).collect();
+        Ok((values, shape))
+    }
+
+    fn f32_vector(&self, name: &str, len: usize) -> Result<Vec<f32>, PolicyError> {
+        let (values, shape) = self.f32s(name)?;
+        vector_of(name, &shape, len)?;
+        Ok(values)
+    }
+
+    fn f64_vector(&self, name: &str, len: usize) -> Result<Vec<f64>, PolicyError> {
+        let (values, shape) = self.f64s(name)?;
+        vector_of(name, &shape, len)?;
+        Ok(values)
+    }
+}
+
+/// Checks that the tensor `name` of `shape` is a vector of `len` entries.
+fn vector_of(name: &str, shape: &[usize], len: usize) -> Result<(), PolicyError> {
+    if shape == [len] {
+        Ok(())
+    } else {
+        Err(shape_error(name, format!("shape {shape:?}, expected [{len}]")))
     }
 }

@@ -2,7 +2,8 @@
 //! policy choosing every agent step's action from the task's own observation,
 //! so the numbers it sees are those the Python environment gives an agent.
 
-use super::{Policy, PolicyError};
+use super::error::PolicyError;
+use super::network::Policy;
 use crate::closed_loop::metrics::CycleMetrics;
 use crate::closed_loop::sim::Trajectory;
 use crate::experiments::cases::Case;

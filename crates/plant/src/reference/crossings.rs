@@ -20,8 +20,8 @@ pub struct HalfLiftCrossings {
 }
 
 impl HalfLiftCrossings {
-    pub fn new(max_lift: f64) -> Self {
-        Self { level: 0.5 * max_lift, previous: None, rising: None, falling: None }
+    pub fn new(max_lift_m: f64) -> Self {
+        Self { level: 0.5 * max_lift_m, previous: None, rising: None, falling: None }
     }
 
     #[inline]

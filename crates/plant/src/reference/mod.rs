@@ -3,8 +3,9 @@
 //! schedules ([`paper`]) and level crossings ([`crossings`]).
 //!
 //! One engine cycle is 720 deg CA and lasts 120/rpm s. Within it the valve
-//! opens at `open_angle`, rises over `ramp` deg CA, dwells at `max_lift` and
-//! closes over `ramp` deg CA, `duration` deg CA after opening. The ramps are
+//! opens at `open_angle_deg`, rises over `ramp_deg` deg CA, dwells at
+//! `max_lift_m` and closes over `ramp_deg` deg CA, `duration_deg` deg CA after
+//! opening. The ramps are
 //! the quintic (3-4-5) polynomial s(r) = 10 r^3 - 15 r^4 + 6 r^5, which is C2:
 //! lift, velocity and acceleration are continuous (the controller
 //! differentiates the reference twice, eq. 30); the jerk it also uses (for the
@@ -12,6 +13,8 @@
 
 pub mod crossings;
 pub mod paper;
+
+use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 
@@ -26,47 +29,54 @@ pub fn deg_per_second(rpm: f64) -> f64 {
     6.0 * rpm
 }
 
-/// The lift event of one engine cycle.
+/// The lift event of one engine cycle. Each field is also read under its
+/// name without the unit (`max_lift`, `open_angle`, `duration`, `ramp`), so
+/// that schedules and policy files written with those names read the same.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CycleSpec {
     /// Engine speed \[r/min\] (paper: 120-1200).
     pub rpm: f64,
     /// Maximum lift \[m\] (paper: 5-12 mm).
-    pub max_lift: f64,
+    #[serde(alias = "max_lift")]
+    pub max_lift_m: f64,
     /// Crank angle of the start of opening \[deg CA from cycle start\].
-    pub open_angle: f64,
+    #[serde(alias = "open_angle")]
+    pub open_angle_deg: f64,
     /// Opening duration \[deg CA\] (paper: 220-300).
-    pub duration: f64,
+    #[serde(alias = "duration")]
+    pub duration_deg: f64,
     /// Length of each ramp \[deg CA\] (paper: 80 deg CA minimum movement time).
-    pub ramp: f64,
+    #[serde(alias = "ramp")]
+    pub ramp_deg: f64,
 }
 
 impl CycleSpec {
     /// The paper's event: opening at 90 deg CA, 240 deg CA open, 80 deg CA
     /// ramps (at 1200 r/min and 12 mm the peak speed is 2.0 m/s, the
     /// "about 2 m/s" of section 5).
-    pub fn paper(rpm: f64, max_lift: f64) -> Self {
-        Self { rpm, max_lift, open_angle: 90.0, duration: 240.0, ramp: 80.0 }
+    pub fn paper(rpm: f64, max_lift_m: f64) -> Self {
+        Self { rpm, max_lift_m, open_angle_deg: 90.0, duration_deg: 240.0, ramp_deg: 80.0 }
     }
 
     pub fn validate(&self) -> Result<()> {
-        let check = |name: &'static str, value: f64, ok: bool, allowed: &'static str| {
+        let check = |name: &'static str, value: f64, ok: bool, allowed: Cow<'static, str>| {
             if value.is_finite() && ok {
                 Ok(())
             } else {
                 Err(Error::InvalidInput { name, value, allowed })
             }
         };
-        check("rpm", self.rpm, self.rpm > 0.0, "finite and > 0 r/min")?;
-        check("max_lift", self.max_lift, self.max_lift > 0.0, "finite and > 0 m")?;
-        check("ramp", self.ramp, self.ramp > 0.0, "finite and > 0 deg CA")?;
-        check("duration", self.duration, self.duration >= 2.0 * self.ramp, "finite and >= 2 * ramp deg CA")?;
+        check("rpm", self.rpm, self.rpm > 0.0, "finite and > 0 r/min".into())?;
+        check("max_lift_m", self.max_lift_m, self.max_lift_m > 0.0, "finite and > 0 m".into())?;
+        check("ramp_deg", self.ramp_deg, self.ramp_deg > 0.0, "finite and > 0 deg CA".into())?;
+        let duration_ok = self.duration_deg >= 2.0 * self.ramp_deg;
+        check("duration_deg", self.duration_deg, duration_ok, "finite and >= 2 * ramp_deg deg CA".into())?;
         check(
-            "open_angle",
-            self.open_angle,
-            self.open_angle >= 0.0 && self.open_angle + self.duration <= CYCLE_DEG,
-            "finite, >= 0, with open_angle + duration <= 720 deg CA",
+            "open_angle_deg",
+            self.open_angle_deg,
+            self.open_angle_deg >= 0.0 && self.open_angle_deg + self.duration_deg <= CYCLE_DEG,
+            format!("finite, >= 0, with open_angle_deg + duration_deg <= {CYCLE_DEG} deg CA").into(),
         )
     }
 
@@ -78,27 +88,27 @@ impl CycleSpec {
     /// Crank angles where the reference passes half its maximum lift, rising
     /// and falling \[deg CA from cycle start\].
     pub fn half_lift_angles(&self) -> (f64, f64) {
-        let up = self.open_angle + 0.5 * self.ramp;
-        (up, self.open_angle + self.duration - 0.5 * self.ramp)
+        let up = self.open_angle_deg + 0.5 * self.ramp_deg;
+        (up, self.open_angle_deg + self.duration_deg - 0.5 * self.ramp_deg)
     }
 
     /// Lift and its time derivatives at crank angle `theta` of this cycle.
     #[inline]
     pub fn sample(&self, theta: f64) -> RefSample {
-        let phase = theta - self.open_angle;
-        if phase <= 0.0 || phase >= self.duration {
+        let phase = theta - self.open_angle_deg;
+        if phase <= 0.0 || phase >= self.duration_deg {
             return RefSample::default();
         }
-        let rate = deg_per_second(self.rpm) / self.ramp; // d r / dt of the ramp coordinate
-        let (r, sign) = if phase < self.ramp {
-            (phase / self.ramp, 1.0)
-        } else if phase > self.duration - self.ramp {
-            ((self.duration - phase) / self.ramp, -1.0)
+        let rate = deg_per_second(self.rpm) / self.ramp_deg; // d r / dt of the ramp coordinate
+        let (r, sign) = if phase < self.ramp_deg {
+            (phase / self.ramp_deg, 1.0)
+        } else if phase > self.duration_deg - self.ramp_deg {
+            ((self.duration_deg - phase) / self.ramp_deg, -1.0)
         } else {
-            return RefSample { lift: self.max_lift, ..RefSample::default() };
+            return RefSample { lift: self.max_lift_m, ..RefSample::default() };
         };
         let r2 = r * r;
-        let h = self.max_lift;
+        let h = self.max_lift_m;
         RefSample {
             lift: h * r2 * r * (10.0 - 15.0 * r + 6.0 * r2),
             velocity: sign * h * rate * 30.0 * r2 * (1.0 - r) * (1.0 - r),
@@ -148,7 +158,7 @@ pub struct LiftSchedule {
 impl LiftSchedule {
     pub fn new(cycles: Vec<CycleSpec>) -> Result<Self> {
         if cycles.is_empty() {
-            return Err(Error::InvalidInput { name: "schedule", value: 0.0, allowed: "at least one cycle" });
+            return Err(Error::InvalidInput { name: "schedule", value: 0.0, allowed: "at least one cycle".into() });
         }
         for c in &cycles {
             c.validate()?;
@@ -264,11 +274,23 @@ mod tests {
     }
 
     #[test]
+    fn specs_written_with_the_unit_less_names_read_the_same() {
+        let old = r#"{"rpm": 1200.0, "max_lift": 0.012, "open_angle": 90.0, "duration": 240.0, "ramp": 80.0}"#;
+        assert_eq!(serde_json::from_str::<CycleSpec>(old).unwrap(), spec());
+        let written = serde_json::to_string(&spec()).unwrap();
+        assert_eq!(
+            written,
+            r#"{"rpm":1200.0,"max_lift_m":0.012,"open_angle_deg":90.0,"duration_deg":240.0,"ramp_deg":80.0}"#
+        );
+        assert_eq!(serde_json::from_str::<CycleSpec>(&written).unwrap(), spec());
+    }
+
+    #[test]
     fn invalid_specs_are_rejected_by_name() {
         let mut s = spec();
-        s.duration = 100.0;
+        s.duration_deg = 100.0;
         let err = LiftSchedule::steady(s).unwrap_err();
-        assert!(matches!(err, Error::InvalidInput { name: "duration", .. }), "{err}");
+        assert!(matches!(err, Error::InvalidInput { name: "duration_deg", .. }), "{err}");
         s = spec();
         s.rpm = f64::NAN;
         assert!(matches!(LiftSchedule::steady(s).unwrap_err(), Error::InvalidInput { name: "rpm", .. }));

@@ -3,7 +3,8 @@
 //! [`tick_batch`], which shares SIMD lanes among the tasks' plants. A task's
 //! outcome, observation and state are bit for bit those of stepping it alone.
 
-use super::{StepInProgress, StepOutcome, Task};
+use super::outcome::StepOutcome;
+use super::{StepInProgress, Task};
 use crate::closed_loop::batch::{tick_batch, BatchScratch};
 use crate::closed_loop::sim::{ClosedLoop, TickReport};
 use crate::error::Result;

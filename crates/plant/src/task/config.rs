@@ -151,51 +151,55 @@ impl TaskConfig {
 
     /// Checks everything that can be checked before an episode.
     pub(super) fn validate(&self) -> Result<Params> {
-        let invalid =
-            |name: &'static str, value: f64, allowed: &'static str| Err(Error::InvalidInput { name, value, allowed });
-        if !(1..=MAX_DECIMATION).contains(&self.decimation) {
-            return invalid("decimation", self.decimation as f64, "an integer in [1, 10000]");
-        }
-        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
-            return invalid("substeps", self.substeps as f64, "an integer in [1, 1024]");
-        }
-        if !(0.0..=1e3).contains(&self.residual_scale) {
-            return invalid("residual_scale", self.residual_scale, "in [0, 1000] valve units");
-        }
-        if !(1.0..=1e3).contains(&self.gain_range) {
-            return invalid("gain_range", self.gain_range, "in [1, 1000]");
-        }
-        if !(0.0..=1.0).contains(&self.nominal_share) {
-            return invalid("nominal_share", self.nominal_share, "in [0, 1]");
-        }
+        use crate::error::{closed_range, count_range};
+        // Counts in [1, max] and reals in [low, high], each text built from the bounds checked.
+        let count = |name: &'static str, value: u64, max: u64| {
+            if (1..=max).contains(&value) {
+                Ok(())
+            } else {
+                Err(Error::InvalidInput { name, value: value as f64, allowed: count_range(max) })
+            }
+        };
+        let real = |name: &'static str, value: f64, [low, high]: [f64; 2], unit: &str| {
+            if (low..=high).contains(&value) {
+                Ok(())
+            } else {
+                Err(Error::InvalidInput { name, value, allowed: closed_range(low, high, unit) })
+            }
+        };
+        count("decimation", self.decimation, MAX_DECIMATION)?;
+        count("substeps", self.substeps as u64, MAX_SUBSTEPS as u64)?;
+        real("residual_scale", self.residual_scale, [0.0, 1e3], "valve units")?;
+        real("gain_range", self.gain_range, [1.0, 1e3], "")?;
+        real("nominal_share", self.nominal_share, [0.0, 1.0], "")?;
         if !(self.max_lift_error_mm.is_finite() && self.max_lift_error_mm > 0.0) {
-            return invalid("max_lift_error_mm", self.max_lift_error_mm, "finite and > 0 mm");
+            return Err(Error::InvalidInput {
+                name: "max_lift_error_mm",
+                value: self.max_lift_error_mm,
+                allowed: "finite and > 0 mm".into(),
+            });
         }
-        if let Some(cycles) = self.cycles.filter(|c| !(1..=MAX_CYCLES).contains(c)) {
-            return invalid("cycles", cycles as f64, "an integer in [1, 10000]");
+        if let Some(cycles) = self.cycles {
+            count("cycles", cycles, MAX_CYCLES)?;
         }
-        if let Some(steps) = self.max_episode_steps.filter(|s| !(1..=MAX_EPISODE_STEPS).contains(s)) {
-            return invalid("max_episode_steps", steps as f64, "an integer in [1, 1000000000]");
+        if let Some(steps) = self.max_episode_steps {
+            count("max_episode_steps", steps, MAX_EPISODE_STEPS)?;
         }
-        if !(0.0..=100.0).contains(&self.landing_speed_limit) {
-            return invalid("landing_speed_limit", self.landing_speed_limit, "in [0, 100] m/s");
-        }
+        real("landing_speed_limit", self.landing_speed_limit, [0.0, 100.0], "m/s")?;
         let w = self.reward;
         for (name, value) in [
-            ("reward.tracking", w.tracking),
-            ("reward.effort", w.effort),
-            ("reward.seating", w.seating),
-            ("reward.failure", w.failure),
+            ("reward_weights.tracking", w.tracking),
+            ("reward_weights.effort", w.effort),
+            ("reward_weights.landing", w.landing),
+            ("reward_weights.failure_penalty", w.failure_penalty),
         ] {
-            if !(0.0..=1e6).contains(&value) {
-                return invalid(name, value, "in [0, 1e6]");
-            }
+            real(name, value, [0.0, 1e6], "")?;
         }
         if self.action_mode.has_gains()
             && !matches!(self.baseline, ControllerKind::Bif | ControllerKind::NoBif | ControllerKind::BifIlc)
         {
             return Err(Error::IncompatibleOptions {
-                fields: "action_mode, baseline",
+                fields: &["action_mode", "baseline"],
                 reason: format!(
                     "action_mode {:?} schedules backstepping gains and needs baseline \"bif\", \"nobif\" or \"bif+ilc\", not \"{}\"",
                     self.action_mode,

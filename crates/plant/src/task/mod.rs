@@ -7,26 +7,31 @@
 //! The Python single and vector environments both step this type, so the
 //! same seed and actions give the same trajectory in either.
 
+mod args;
 pub mod batch;
 mod config;
 mod observation;
+mod outcome;
 mod randomization;
 mod reward;
 mod scenario;
-mod snapshot;
+pub mod snapshot;
 mod termination;
 
+pub use args::{
+    ChannelArg, CycleArg, EstimatorArg, ParamsArg, ScenarioArg, ScenarioName, SensorChannel, SensorNoiseArg, TaskArgs,
+    Valve,
+};
 pub use config::{ActionMode, TaskConfig, GAIN_FACTORS, MAX_CYCLES, MAX_DECIMATION, MAX_EPISODE_STEPS};
 pub use observation::{GAIN_FACTOR_NAMES, OBSERVATION_NAMES, OBS_BOUND};
+pub use outcome::StepOutcome;
 pub use reward::{
     RewardWeights, TrackingNormalization, DEFAULT_FAILURE_PENALTY, DEFAULT_LANDING_SPEED_LIMIT, REFERENCE_CYCLE_PERIOD,
     TERM_LIMIT,
 };
 pub use scenario::{Scenario, MAX_SCHEDULE_CYCLES, RPM_RANGE};
-pub use snapshot::MAGIC as SNAPSHOT_MAGIC;
 pub use termination::Termination;
 
-use crate::closed_loop::metrics::CycleMetrics;
 use crate::closed_loop::sim::{ClosedLoop, SimConfig, TickReport, Trajectory};
 use crate::control::{AnyController, BacksteppingGains};
 use crate::error::{Error, Result};
@@ -34,30 +39,6 @@ use crate::physics::params::Params;
 use crate::physics::rng::Rng;
 use crate::physics::sensors::Readings;
 use observation::MM;
-
-/// What one agent step produced. Reward terms are already weighted (<= 0).
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepOutcome {
-    pub reward: f64,
-    pub tracking: f64,
-    pub effort: f64,
-    pub seating: f64,
-    /// Minus the failure weight on a step that ends in a numerical failure, else 0.
-    pub failure: f64,
-    /// The landing cost (not part of the reward): the sum over the step's
-    /// landings of their speed's excess over `landing_speed_limit` \[m/s\].
-    pub cost: f64,
-    pub terminated: Option<Termination>,
-    pub truncated: bool,
-    /// The engine cycle that completed during the step, if any.
-    pub completed_cycle: Option<CycleMetrics>,
-    /// True lift, untuned reference \[m\], applied valve command and true
-    /// spool position \[valve units\] at the end of the step.
-    pub lift: f64,
-    pub reference: f64,
-    pub command: f64,
-    pub spool: f64,
-}
 
 /// A step between its ticks: see [`Task::step_recorded`] and [`batch`].
 struct StepInProgress {
@@ -131,7 +112,7 @@ impl Task {
         let sim_config = SimConfig {
             method: config.method,
             substeps: config.substeps,
-            seed: sensor_seed,
+            noise_seed: sensor_seed,
             sensors: config.sensors,
             ..SimConfig::default()
         };
@@ -162,6 +143,23 @@ impl Task {
     pub fn cycles(&self) -> u64 {
         self.cycles
     }
+    /// Agent steps of this task's longest episode (what Gymnasium's
+    /// `max_episode_steps` must allow): its cycles at the slowest engine
+    /// speed its scenario can draw, or as its schedule lists them (the last
+    /// repeating).
+    pub fn longest_episode_steps(&self) -> u64 {
+        let cycles = usize::try_from(self.cycles).unwrap_or(usize::MAX);
+        let period_s = |rpm: f64| 120.0 / rpm;
+        let total_s: f64 = match self.config.scenario {
+            Scenario::Random { rpm: [slowest, _], .. } => (0..cycles).map(|_| period_s(slowest)).sum(),
+            _ => {
+                let listed = self.sim.schedule().cycles();
+                (0..cycles).map(|i| period_s(listed[i.min(listed.len() - 1)].rpm)).sum()
+            }
+        };
+        let ticks = (total_s / self.sim.params().control_period()).round() as u64;
+        ticks.div_ceil(self.config.decimation)
+    }
     /// The observation of the current state.
     pub fn observation(&self) -> &[f32] {
         &self.last_obs
@@ -183,7 +181,8 @@ impl Task {
     pub fn next_episode(&self, seed: Option<u64>) -> Result<NextEpisode> {
         let mut seeds = seed.map_or_else(|| self.seeds.clone(), Rng::new);
         let mut rng = Rng::new(seeds.next_u64());
-        let truth = randomization::draw_truth(&self.nominal, &self.config, &mut rng)?;
+        let truth =
+            randomization::draw_truth(&self.nominal, self.config.nominal_share, &self.config.randomize, &mut rng)?;
         let sensor_seed = rng.next_u64();
         let sim = Self::build(&self.config, self.nominal, truth, sensor_seed, &mut rng)?;
         Ok(NextEpisode { seeds, sim })
@@ -211,11 +210,11 @@ impl Task {
             return Err(Error::InvalidInput {
                 name: "action",
                 value: action.len() as f64,
-                allowed: "a vector of the action space's length",
+                allowed: "a vector of the action space's length".into(),
             });
         }
         match action.iter().find(|a| !a.is_finite()) {
-            Some(&value) => Err(Error::InvalidInput { name: "action", value, allowed: "finite" }),
+            Some(&value) => Err(Error::InvalidInput { name: "action", value, allowed: "finite".into() }),
             None => Ok(()),
         }
     }
@@ -256,8 +255,8 @@ impl Task {
             reward: 0.0,
             tracking: 0.0,
             effort: -w.effort * residual_action * residual_action,
-            seating: 0.0,
-            failure: 0.0,
+            landing: 0.0,
+            failure_penalty: 0.0,
             cost: 0.0,
             terminated: None,
             truncated: false,
@@ -302,7 +301,7 @@ impl Task {
         let error = report.state.lift - report.reference;
         step.squared_error_mm += (error / MM) * (error / MM);
         if let Some(v) = report.landing {
-            outcome.seating -= w.seating * v * v;
+            outcome.landing -= w.landing * v * v;
             outcome.cost += reward::landing_cost(v, self.config.landing_speed_limit);
         }
         self.readings = report.readings;
@@ -325,7 +324,7 @@ impl Task {
         let w = self.config.reward;
         outcome.tracking =
             reward::tracking(&w, self.config.tracking_normalization, squared_error_mm, ticks, cycle_period);
-        outcome.reward = outcome.tracking + outcome.effort + outcome.seating;
+        outcome.reward = outcome.tracking + outcome.effort + outcome.landing;
         let failed = matches!(outcome.terminated, Some(Termination::NumericalFailure(_)));
         if let Some(message) = reward::settle_failure(&mut outcome, &w, failed, self.sim.ticks()) {
             outcome.terminated.get_or_insert(Termination::NumericalFailure(message));

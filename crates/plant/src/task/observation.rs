@@ -74,7 +74,7 @@ pub(super) fn write(
         phase.sin(),
         phase.cos(),
         cycle.spec.rpm / RPM_SCALE,
-        cycle.spec.max_lift / LIFT_SCALE,
+        cycle.spec.max_lift_m / LIFT_SCALE,
     ];
     let extra: &[f64] = gains.map_or(&[], |g| &g[..]);
     for (o, v) in out.iter_mut().zip(values.iter().chain(extra)) {

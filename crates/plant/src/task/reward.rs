@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::StepOutcome;
+use super::outcome::StepOutcome;
 
 /// Weights of the reward terms.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -15,10 +15,12 @@ pub struct RewardWeights {
     /// Per unit of squared residual action (action entry in [-1, 1]).
     pub effort: f64,
     /// Per (m/s)^2 of landing speed on the seat.
-    pub seating: f64,
+    #[serde(alias = "seating")]
+    pub landing: f64,
     /// The penalty of a step that ends the episode in a numerical failure
     /// (default [`DEFAULT_FAILURE_PENALTY`]).
-    pub failure: f64,
+    #[serde(alias = "failure")]
+    pub failure_penalty: f64,
 }
 
 /// The default failure penalty: ten steps at the lift-error bound's squared
@@ -29,15 +31,17 @@ pub const DEFAULT_FAILURE_PENALTY: f64 = 1_000.0;
 
 impl Default for RewardWeights {
     fn default() -> Self {
-        Self { tracking: 1.0, effort: 0.01, seating: 1.0, failure: DEFAULT_FAILURE_PENALTY }
+        Self { tracking: 1.0, effort: 0.01, landing: 1.0, failure_penalty: DEFAULT_FAILURE_PENALTY }
     }
 }
 
 /// How the tracking term counts a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum TrackingNormalization {
-    /// Every step alike (as released): a 120 r/min cycle, with ten times
-    /// the steps of a 1200 r/min one, weighs ten times as much.
+    /// Every step alike: a 120 r/min cycle, with ten times the steps of a
+    /// 1200 r/min one, weighs ten times as much. The default, so that
+    /// configurations recorded before the per-cycle choice existed (the
+    /// tasks of the shipped policy files) reward the same.
     #[default]
     #[serde(rename = "step")]
     PerStep,
@@ -106,19 +110,19 @@ pub(super) fn settle_failure(
     tick: u64,
 ) -> Option<String> {
     let physical = |term: f64| term.abs() <= TERM_LIMIT;
-    let terms = [outcome.tracking, outcome.effort, outcome.seating];
+    let terms = [outcome.tracking, outcome.effort, outcome.landing];
     let overflow = !terms.iter().all(|&t| physical(t));
     if !failed && !overflow {
         return None;
     }
     let message = overflow.then(|| format!("non-finite reward {} at tick {tick}", terms.iter().sum::<f64>()));
-    for term in [&mut outcome.tracking, &mut outcome.effort, &mut outcome.seating] {
+    for term in [&mut outcome.tracking, &mut outcome.effort, &mut outcome.landing] {
         if !physical(*term) {
             *term = 0.0;
         }
     }
-    outcome.failure = -weights.failure;
-    outcome.reward = outcome.tracking + outcome.effort + outcome.seating + outcome.failure;
+    outcome.failure_penalty = -weights.failure_penalty;
+    outcome.reward = outcome.tracking + outcome.effort + outcome.landing + outcome.failure_penalty;
     message
 }
 
@@ -126,13 +130,13 @@ pub(super) fn settle_failure(
 mod tests {
     use super::*;
 
-    fn outcome(tracking: f64, effort: f64, seating: f64) -> StepOutcome {
+    fn outcome(tracking: f64, effort: f64, landing: f64) -> StepOutcome {
         StepOutcome {
             reward: tracking + effort + seating,
             tracking,
             effort,
             seating,
-            failure: 0.0,
+            failure_penalty: 0.0,
             cost: 0.0,
             terminated: None,
             truncated: false,
@@ -146,17 +150,17 @@ mod tests {
 
     #[test]
     fn a_failing_step_has_a_finite_reward_in_f32_with_the_failure_term() {
-        let weights = RewardWeights { failure: 250.0, ..RewardWeights::default() };
+        let weights = RewardWeights { failure_penalty: 250.0, ..RewardWeights::default() };
         for (seating, failed) in [(f64::NEG_INFINITY, false), (-1e300, false), (f64::NAN, false), (-0.5, true)] {
             let mut o = outcome(-2.0, -0.01, seating);
             let message = settle_failure(&mut o, &weights, failed, 9);
             assert_eq!(message.is_some(), !failed, "an overflow names itself");
-            for value in [o.reward, o.tracking, o.effort, o.seating, o.failure] {
+            for value in [o.reward, o.tracking, o.effort, o.landing, o.failure_penalty] {
                 assert!((value as f32).is_finite(), "{value} in {o:?}");
             }
-            assert_eq!(o.failure, -250.0);
-            assert_eq!(o.reward, o.tracking + o.effort + o.seating + o.failure);
-            assert_eq!(o.seating, if failed { -0.5 } else { 0.0 }, "only the terms beyond the limit become 0");
+            assert_eq!(o.failure_penalty, -250.0);
+            assert_eq!(o.reward, o.tracking + o.effort + o.landing + o.failure_penalty);
+            assert_eq!(o.landing, if failed { -0.5 } else { 0.0 }, "only the terms beyond the limit become 0");
         }
         let mut fine = outcome(-2.0, -0.01, -0.3);
         assert_eq!(settle_failure(&mut fine, &weights, false, 9), None);

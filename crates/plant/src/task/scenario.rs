@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{closed_range, Error, Result};
 use crate::physics::rng::Rng;
 use crate::reference::{paper, CycleSpec, LiftSchedule};
 
@@ -45,12 +45,16 @@ impl Scenario {
                     if lo.is_finite() && hi.is_finite() && lo <= hi {
                         Ok(lo + (hi - lo) * rng.uniform())
                     } else {
-                        Err(Error::InvalidInput { name, value: lo, allowed: "a finite range [low, high], low <= high" })
+                        Err(Error::InvalidInput {
+                            name,
+                            value: lo,
+                            allowed: "a finite range [low, high], low <= high".into(),
+                        })
                     }
                 };
                 let mut spec =
                     CycleSpec::paper(draw("scenario.rpm", *rpm)?, draw("scenario.lift_mm", *lift_mm)? * 1e-3);
-                spec.duration = draw("scenario.duration_deg", *duration_deg)?;
+                spec.duration_deg = draw("scenario.duration_deg", *duration_deg)?;
                 LiftSchedule::steady(spec)
             }
             Self::TransientLift => LiftSchedule::new(paper::transient_lift()),
@@ -66,7 +70,11 @@ impl Scenario {
             if (RPM_RANGE[0]..=RPM_RANGE[1]).contains(&rpm) {
                 Ok(())
             } else {
-                Err(Error::InvalidInput { name: "scenario.rpm", value: rpm, allowed: "in [10, 20000] r/min" })
+                Err(Error::InvalidInput {
+                    name: "scenario.rpm",
+                    value: rpm,
+                    allowed: closed_range(RPM_RANGE[0], RPM_RANGE[1], "r/min"),
+                })
             }
         };
         match self {
@@ -79,7 +87,7 @@ impl Scenario {
                 return Err(Error::InvalidInput {
                     name: "scenario.cycles",
                     value: cycles.len() as f64,
-                    allowed: "a list of 1 to 10000 cycles",
+                    allowed: format!("a list of 1 to {MAX_SCHEDULE_CYCLES} cycles").into(),
                 });
             }
             Self::Schedule { cycles } => cycles.iter().try_for_each(|c| rpm_ok(c.rpm))?,

@@ -10,6 +10,19 @@ pub enum Termination {
     NumericalFailure(String),
 }
 
+impl Termination {
+    /// The names of the reasons, as `info["termination_reason"]` gives them.
+    pub const NAMES: [&'static str; 2] = ["lift_error", "numerical_failure"];
+
+    /// The reason's name (one of [`Self::NAMES`]).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::LiftError => Self::NAMES[0],
+            Self::NumericalFailure(_) => Self::NAMES[1],
+        }
+    }
+}
+
 /// Whether a step truncates the episode: its cycles are done (unless it
 /// terminated), or it reached the step limit, which truncates like
 /// Gymnasium's TimeLimit, also on a terminating step.

@@ -49,7 +49,7 @@ fn zero_residual_reproduces_the_baseline_and_episodes_truncate_after_the_cycles(
         Params::default(),
         AnyController::new(ControllerKind::Bif, Params::default(), &ControllerGains::matched()).unwrap(),
         LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap(),
-        SimConfig { seed: t.sim().config().seed, ..SimConfig::default() },
+        SimConfig { noise_seed: t.sim().config().noise_seed, ..SimConfig::default() },
     )
     .unwrap();
     assert_eq!(reference.run_cycles(1, None).unwrap()[0], cycle);
@@ -70,7 +70,7 @@ fn the_integral_flow_error_measures_the_valve_against_the_command_sent_residual_
     };
     let (without, with) = (max_abs_ef(0.0), max_abs_ef(0.5));
     // Integrated as valve error, the residual would add its own flow over
-    // the 3000 ticks: 0.5 opening units at the mean valve flow gain.
+    // the 3000 ticks: 0.5 valve units at the mean valve flow gain.
     let p = Params::default();
     let flow_per_unit = crate::physics::plant::Model::new(p).unwrap().valve_flow_per_opening(0.5 * (p.p_h - p.p_l));
     let as_error = 0.5 * flow_per_unit * 3000.0 * p.control_period() / 1e-6;
@@ -112,7 +112,7 @@ fn gain_actions_scale_the_baseline_gains() {
     assert_eq!(gains.kvc, table.kvc * 2f64.sqrt());
     assert_eq!(&t.observation()[16..], &[1.0, -1.0, 0.0, 0.5]);
     let wrong = TaskConfig { action_mode: ActionMode::Gains, baseline: ControllerKind::Pid, ..TaskConfig::default() };
-    assert!(matches!(Task::new(wrong), Err(Error::IncompatibleOptions { fields: "action_mode, baseline", .. })));
+    assert!(matches!(Task::new(wrong), Err(Error::IncompatibleOptions { fields: &["action_mode", "baseline"], .. })));
 }
 
 #[test]

@@ -162,9 +162,9 @@ pub fn decode_rpm(r: &mut Reader) -> f64 {
 pub fn decode_cycle(r: &mut Reader) -> CycleSpec {
     let mut spec = CycleSpec::paper(decode_rpm(r), r.number(1e-3, 0.016));
     if r.u8() % 4 == 0 {
-        spec.duration = r.number(100.0, 400.0);
-        spec.ramp = r.number(10.0, 120.0);
-        spec.open_angle = r.number(0.0, 300.0);
+        spec.duration_deg = r.number(100.0, 400.0);
+        spec.ramp_deg = r.number(10.0, 120.0);
+        spec.open_angle_deg = r.number(0.0, 300.0);
     }
     spec
 }

@@ -122,7 +122,7 @@ fn closed_loop_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
     let config = SimConfig {
         method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler, Method::Ros2]),
         substeps: decode_substeps(r),
-        seed: r.u64(),
+        noise_seed: r.u64(),
         sensors: decode_sensors(r),
         held_shortcut: r.u8() % 4 != 0,
     };
@@ -248,8 +248,8 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
             RewardWeights {
                 tracking: number(r, 0.0, 1e6),
                 effort: number(r, 0.0, 1e6),
-                seating: number(r, 0.0, 1e6),
-                failure: number(r, 0.0, 1e6),
+                landing: number(r, 0.0, 1e6),
+                failure_penalty: number(r, 0.0, 1e6),
             }
         } else {
             RewardWeights::default()
@@ -302,7 +302,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
             }
         };
         Tally::add(&TALLY.task_steps, 1);
-        let terms = [outcome.reward, outcome.tracking, outcome.effort, outcome.seating, outcome.failure, outcome.cost];
+        let terms = [outcome.reward, outcome.tracking, outcome.effort, outcome.landing, outcome.failure_penalty, outcome.cost];
         check!(terms.iter().all(|&t| (t as f32).is_finite()), "a reward or term non-finite in f32: {outcome:?}");
         check!(outcome.cost >= 0.0, "a negative landing cost: {outcome:?}");
         check!(

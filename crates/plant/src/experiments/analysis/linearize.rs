@@ -12,7 +12,7 @@ use crate::physics::params::Params;
 use crate::physics::plant::Model;
 use crate::physics::sensors::SensorConfig;
 
-/// The spool limit x_v'max of the loop without stops \[opening units\]: far
+/// The spool limit x_v'max of the loop without stops \[valve units\]: far
 /// beyond any command or spool position a tick of the loop reaches, so no
 /// clamp acts (the real stops are at +-10).
 pub const UNSATURATED_SPOOL_LIMIT: f64 = 1e6;
@@ -106,7 +106,7 @@ pub fn linearize_tick(sim: &ClosedLoop) -> Result<Linearization> {
 /// with quantization the map is piecewise constant.
 pub fn linearize_tick_with_step(sim: &ClosedLoop, step_factor: f64) -> Result<Linearization> {
     if !(step_factor.is_finite() && step_factor > 0.0) {
-        return Err(Error::InvalidInput { name: "step_factor", value: step_factor, allowed: "finite and > 0" });
+        return Err(Error::InvalidInput { name: "step_factor", value: step_factor, allowed: "finite and > 0".into() });
     }
     if sim.config().sensors != SensorConfig::default() {
         return Err(Error::Unsupported {

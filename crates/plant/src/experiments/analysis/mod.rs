@@ -37,7 +37,7 @@
 //! from 10 to [`UNSATURATED_SPOOL_LIMIT`] in both the plant's and the
 //! controller's parameters, and the snapshot's state is put into that loop.
 //! With the stops in place, gains too high for the valve (the printed ones on
-//! a lagging valve) ask for commands far beyond +-10 units at every point;
+//! a lagging valve) ask for commands far beyond +-10 valve units at every point;
 //! the clamp has zero slope, and the Jacobian would show the open loop, which
 //! says nothing about the gains. Without the stops it shows the feedback the
 //! gains would apply to a small deviation. [`Linearization::saturated`]

@@ -44,7 +44,7 @@ impl CyclePoint {
         let (up, down) = spec.half_lift_angles();
         match self {
             Self::Opening => up,
-            Self::Top => spec.open_angle + 0.5 * spec.duration,
+            Self::Top => spec.open_angle_deg + 0.5 * spec.duration_deg,
             Self::Closing => down,
         }
     }
@@ -89,7 +89,7 @@ pub fn operating_points(trajectory: &ClosedLoop) -> Result<[(CyclePoint, ClosedL
             return Err(Error::InvalidInput {
                 name: "trajectory time",
                 value: sim.time(),
-                allowed: "at or before the first operating point",
+                allowed: "at or before the first operating point".into(),
             });
         }
         sim.run(tick - sim.ticks(), None)?;

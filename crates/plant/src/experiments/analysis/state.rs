@@ -62,9 +62,9 @@ const PRESSURE: f64 = 1e2;
 const BRISTLE: f64 = 1e-9;
 /// Acceleration \[m/s^2\].
 const ACCELERATION: f64 = 1e-2;
-/// Valve commands and spool position \[opening units\].
+/// Valve commands and spool position \[valve units\].
 const OPENING: f64 = 1e-5;
-/// Spool velocity \[opening units/s\]: OPENING times a spool bandwidth of ~1e3 rad/s.
+/// Spool velocity \[valve units/s\]: OPENING times a spool bandwidth of ~1e3 rad/s.
 const SPOOL_VELOCITY: f64 = 1e-2;
 /// Matched disturbance x7^ = d_4^ \[Pa/s\] (it reaches ~1e8 Pa/s); moves P_C^ by 0.2 Pa per tick.
 const DISTURBANCE: f64 = 1e4;
@@ -199,7 +199,7 @@ pub fn unpack_state(sim: &mut ClosedLoop, x: &DVector<f64>) -> Result<()> {
         return Err(Error::InvalidInput {
             name: "state vector length",
             value: x.len() as f64,
-            allowed: "the length of the closed loop's state layout",
+            allowed: "the length of the closed loop's state layout".into(),
         });
     }
     let mut next = 0;

@@ -14,7 +14,7 @@
 //! f2 = (2 + z + e^z (z - 2))/z^3, f3 = (-4 - 3z - z^2 + e^z (4 - z))/z^3,
 //! each by its Taylor series where |z| < 1 (the closed forms cancel there).
 
-use super::OdeSystem;
+use super::system::OdeSystem;
 
 /// Coefficients (E, h/2 phi1(z/2), f1, f2, f3) for one component.
 #[derive(Clone, Copy)]
@@ -52,7 +52,7 @@ fn coefficients(z: f64) -> Coefficients {
         return RK4;
     }
     let w = 0.5 * z;
-    let e_half = crate::physics::math::exp(w);
+    let e_half = crate::physics::exp::exp(w);
     if z.abs() < 1.0 {
         let horner = |k: usize, x: f64| SERIES.iter().rev().fold(0.0, |acc, c| acc * x + c[k]);
         return Coefficients { e_half, half_phi1: horner(0, w), f1: horner(1, z), f2: horner(2, z), f3: horner(3, z) };

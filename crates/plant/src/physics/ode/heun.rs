@@ -1,7 +1,7 @@
 //! Heun's method (explicit trapezoid): k1 = f(t, x), k2 = f(t + h, x + h k1),
 //! x_{n+1} = x_n + h (k1 + k2) / 2. Second order.
 
-use super::{axpy, OdeSystem};
+use super::system::{axpy, OdeSystem};
 
 #[inline]
 pub fn step<S: OdeSystem<N>, const N: usize>(sys: &S, t: f64, x: &[f64; N], h: f64) -> [f64; N] {

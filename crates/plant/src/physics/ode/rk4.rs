@@ -2,7 +2,7 @@
 //! k3 = f(t + h/2, x + h k2/2), k4 = f(t + h, x + h k3),
 //! x_{n+1} = x_n + h (k1 + 2 k2 + 2 k3 + k4) / 6. Fourth order.
 
-use super::{axpy, OdeSystem};
+use super::system::{axpy, OdeSystem};
 
 #[inline]
 pub fn step<S: OdeSystem<N>, const N: usize>(sys: &S, t: f64, x: &[f64; N], h: f64) -> [f64; N] {

@@ -14,7 +14,7 @@
 
 //! The same arithmetic runs on one copy or on several lanes (`L`).
 
-use super::{Arrow, OdeSystem};
+use super::system::{Arrow, OdeSystem};
 use crate::physics::lanes::Lane;
 
 /// gamma = 1 + 1/sqrt(2), the L-stable choice.

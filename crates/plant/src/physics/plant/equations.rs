@@ -4,8 +4,10 @@
 //! carries the physics. Each branch of the printed laws is a
 //! [`Lane::pick`], so a lane takes exactly its own plant's arithmetic.
 
-use super::{Arrow, Model, PlantState, STATE_DIM};
+use super::model::Model;
+use super::state::{PlantState, STATE_DIM};
 use crate::physics::lanes::{F64x4, Lane, LANES};
+use crate::physics::ode::Arrow;
 
 /// The constants the equations read: a plant's parameters and the
 /// combinations [`Model`] prepares from them, for one plant or per lane.
@@ -74,7 +76,7 @@ coefficients! {
     sigma2 = |m| m.params.sigma2;
     /// The stroke end \[m\].
     stroke_end = |m| m.params.stroke_end;
-    /// The spool stops \[opening units\].
+    /// The spool stops \[valve units\].
     spool_limit = |m| m.params.spool_limit;
     dead_band_pos = |m| m.params.dead_band_pos;
     dead_band_neg = |m| m.params.dead_band_neg;

@@ -5,104 +5,24 @@
 //! allocation-free function of the state, the real valve opening x_v and the
 //! parameters. Where the printed equations cannot be used literally the
 //! choice taken is named next to the code and explained in docs/physics.md.
-//! `substep.rs`: the plant over one integration substep (the moving spool,
-//! the held-valve shortcut, the stops), as the integrators see it.
+//! `state.rs` and `model.rs` hold the state and the prepared parameters
+//! that `equations.rs` (the laws, on one plant or on lanes) and `substep.rs`
+//! (the plant over one integration substep: the moving spool, the held-valve
+//! shortcut, the stops, as the integrators see it) read.
+
+mod equations;
+mod model;
+mod state;
+mod substep;
+
+pub(crate) use equations::ModelLanes;
+pub use model::Model;
+pub use state::{PlantState, STATE_DIM};
+pub(crate) use substep::{project_onto_stops, HeldSubsteps, PlantOverSubstep, SpoolOverSubstep, MAX_PIECE_BOUNDS};
 
 use crate::physics::ode::Arrow;
-use crate::physics::params::Params;
-
-/// Number of plant state variables.
-pub const STATE_DIM: usize = 6;
-
-/// Plant state (eq. 21), SI units: of one plant, or of several, one per
-/// lane of `L` (the batched step).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PlantState<L = f64> {
-    /// Engine-valve lift y = x_1 \[m\], 0 on the seat.
-    pub lift: L,
-    /// Engine-valve velocity x_2 \[m/s\], positive opening.
-    pub velocity: L,
-    /// Chamber B pressure x_3 \[Pa\], absolute.
-    pub p_b: L,
-    /// Chamber C pressure x_4 \[Pa\], absolute.
-    pub p_c: L,
-    /// Chamber D pressure x_5 \[Pa\], absolute.
-    pub p_d: L,
-    /// LuGre bristle deflection x_6 = z \[m\].
-    pub bristle: L,
-}
-
-impl<L: Copy> PlantState<L> {
-    pub fn to_array(&self) -> [L; STATE_DIM] {
-        [self.lift, self.velocity, self.p_b, self.p_c, self.p_d, self.bristle]
-    }
-
-    pub fn from_array(x: &[L; STATE_DIM]) -> Self {
-        Self { lift: x[0], velocity: x[1], p_b: x[2], p_c: x[3], p_d: x[4], bristle: x[5] }
-    }
-}
-
-impl PlantState {
-    /// At rest on the seat with every chamber at the low pressure P_l.
-    pub fn at_rest(p: &Params) -> Self {
-        Self { lift: 0.0, velocity: 0.0, p_b: p.p_l, p_c: p.p_l, p_d: p.p_l, bristle: 0.0 }
-    }
-
-    pub fn is_finite(&self) -> bool {
-        self.to_array().iter().all(|v| v.is_finite())
-    }
-}
-
-/// The parameters prepared for the right-hand side: the combinations the
-/// equations use, computed once (divisions and square roots out of the
-/// per-step path). Every physics function of the plant is a method of this.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Model {
-    params: Params,
-    two_over_rho: f64,
-    laminar_root: f64,
-    inv_laminar_dp: f64,
-    inv_stribeck_velocity: f64,
-    /// (v/v_s)^2 above which alpha_1 exp(-(v/v_s)^2) < alpha_0 eps / 7, below
-    /// half an ulp of alpha_0, so adding it cannot change the sum.
-    stribeck_cutoff: f64,
-    inv_four_x_max: f64,
-    inv_m: f64,
-    beta_over_v_b: f64,
-    beta_over_v_c: f64,
-    beta_over_v_d: f64,
-    port_b: f64,
-    port_d: f64,
-    valve_gain: f64,
-}
 
 impl Model {
-    /// Validates the parameters and prepares them.
-    pub fn new(params: Params) -> crate::error::Result<Self> {
-        params.validate()?;
-        let p = params;
-        Ok(Self {
-            two_over_rho: 2.0 / p.rho,
-            laminar_root: (2.0 / p.rho * p.laminar_dp).sqrt(),
-            inv_laminar_dp: 1.0 / p.laminar_dp,
-            inv_stribeck_velocity: 1.0 / p.stribeck_velocity,
-            stribeck_cutoff: (p.alpha1 / (p.alpha0 * f64::EPSILON)).ln().max(0.0) + 2.0,
-            inv_four_x_max: 1.0 / (4.0 * p.x_max),
-            inv_m: 1.0 / p.m,
-            beta_over_v_b: p.beta_e / p.v_b,
-            beta_over_v_c: p.beta_e / p.v_c,
-            beta_over_v_d: p.beta_e / p.v_d,
-            port_b: p.c_db * p.a_vb,
-            port_d: p.c_dd * p.a_vd,
-            valve_gain: p.c_dc * p.omega,
-            params,
-        })
-    }
-
-    pub fn params(&self) -> &Params {
-        &self.params
-    }
-
     /// Signed orifice velocity term sgn(dP) sqrt(2/rho |dP|) of eqs. (5)-(7) \[m/s\].
     ///
     /// Below |dP| = dP_lam the square root (infinite slope at 0) is replaced by
@@ -129,8 +49,9 @@ impl Model {
         equations::port_rates(self, s)
     }
 
-    /// Flow through a fully open orifice per unit opening, C_dC omega sqrt(2/rho dP), with the
-    /// drop floored at dP_lam \[m^3/s per unit\] (used by the controller's inversion of eq. 6).
+    /// Flow through a fully open orifice per valve unit of opening, C_dC omega
+    /// sqrt(2/rho dP), with the drop floored at dP_lam \[m^3/s per valve
+    /// unit\] (used by the controller's inversion of eq. 6).
     #[inline]
     pub fn valve_flow_per_opening(&self, drop: f64) -> f64 {
         self.valve_gain * self.orifice(drop.max(self.params.laminar_dp))
@@ -284,8 +205,3 @@ impl Model {
 pub fn plant_rhs(s: &PlantState, x_v: f64, model: &Model) -> PlantState {
     model.rhs(s, x_v)
 }
-
-mod equations;
-mod substep;
-pub(crate) use equations::ModelLanes;
-pub(crate) use substep::{project_onto_stops, HeldSubsteps, PlantOverSubstep, SpoolOverSubstep, MAX_PIECE_BOUNDS};

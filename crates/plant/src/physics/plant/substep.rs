@@ -3,7 +3,8 @@
 //! the right-hand side and Jacobian the integrators see, and the stops.
 
 use super::equations::{self, Coefficients};
-use super::{Model, PlantState, STATE_DIM};
+use super::model::Model;
+use super::state::{PlantState, STATE_DIM};
 use crate::physics::lanes::{F64x4, Lane, LANES};
 use crate::physics::ode::{Arrow, Method, OdeSystem};
 use crate::physics::params::Params;

@@ -1,0 +1,54 @@
+//! What one agent step produced, apart from the task so that the reward
+//! can settle it.
+
+use super::termination::Termination;
+use crate::closed_loop::metrics::CycleMetrics;
+
+/// What one agent step produced. Reward terms are already weighted (<= 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutcome {
+    pub reward: f64,
+    pub tracking: f64,
+    pub effort: f64,
+    pub landing: f64,
+    /// Minus the failure weight on a step that ends in a numerical failure, else 0.
+    pub failure_penalty: f64,
+    /// The landing cost (not part of the reward): the sum over the step's
+    /// landings of their speed's excess over `landing_speed_limit` \[m/s\].
+    pub cost: f64,
+    pub terminated: Option<Termination>,
+    pub truncated: bool,
+    /// The engine cycle that completed during the step, if any.
+    pub completed_cycle: Option<CycleMetrics>,
+    /// True lift, untuned reference \[m\], applied valve command and true
+    /// spool position \[valve units\] at the end of the step.
+    pub lift: f64,
+    pub reference: f64,
+    pub command: f64,
+    pub spool: f64,
+}
+
+impl StepOutcome {
+    /// The names of [`Self::values`], in its order: the reward, its terms,
+    /// the landing cost, then the true lift and reference \[m\], the applied
+    /// command and the true spool position \[valve units\]. The binding's
+    /// value rows and `info` keys are these.
+    pub const VALUE_NAMES: [&'static str; 10] =
+        ["reward", "tracking", "effort", "landing", "failure_penalty", "cost", "lift", "reference", "command", "spool"];
+
+    /// The step's values, in the order of [`Self::VALUE_NAMES`].
+    pub fn values(&self) -> [f64; 10] {
+        [
+            self.reward,
+            self.tracking,
+            self.effort,
+            self.landing,
+            self.failure_penalty,
+            self.cost,
+            self.lift,
+            self.reference,
+            self.command,
+            self.spool,
+        ]
+    }
+}
