@@ -8,15 +8,15 @@ PY := $(VENV)/bin/python
 
 # The main job: a short training of a residual agent on -v2 and the report of
 # its measured change against BIF and BIF+ILC on -v2, tracking and seating.
-# About 8 min from a fresh clone (6 of them the set-up), 2 min after.
+# About 12 min from a fresh clone (8 of them the set-up), 4.5 min after.
 DEMO ?= runs/demo
 demo:
-	@echo "== demo 1/3: set-up (about 6 min from a fresh clone, under a minute once done)"
+	@echo "== demo 1/3: set-up (about 8 min from a fresh clone, under a minute once done)"
 	@$(MAKE) --no-print-directory develop
-	@echo "== demo 2/3: training the -v2 residual configuration for 40 000 steps (about 1.5 min)"
+	@echo "== demo 2/3: training the -v2 residual configuration for 40 000 steps (about 2 min)"
 	rm -rf $(DEMO)
 	$(PY) -m agents.train --config residual --timesteps 40000 --eval-freq 20000 --checkpoint-freq 20000 --seed 0 --output $(DEMO)/residual
-	@echo "== demo 3/3: learned versus BIF and BIF+ILC on the same -v2 episodes (about 1.5 min)"
+	@echo "== demo 3/3: learned versus BIF and BIF+ILC on the same -v2 episodes (about 2 min)"
 	$(PY) -m agents.evaluate --agent demo-residual=$(DEMO)/residual \
 		--controllers bif bif+ilc --sets paper randomized-plants mismatch --episodes 8 --paper-seeds 1 --output $(DEMO)/report
 	@echo "== demo done: the report is $(DEMO)/report/report.md"

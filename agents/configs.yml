@@ -30,7 +30,7 @@ _sac_v2: &sac_v2
 _training_v2: &training_v2
   nominal_share: 0.3
   tracking_normalization: cycle
-  reward_weights: {seating: 100.0}
+  reward_weights: {landing: 100.0}
 
 _landing: &landing
   budget: 0.1
@@ -77,7 +77,7 @@ _common_v1: &common_v1
 _training_plants_v1: &training_plants_v1
   nominal_share: 0.3
   sensor_noise: {lift: 5.0e-6, p_b: 5000.0, p_c: 5000.0, p_d: 5000.0, spool: 0.01}
-  reward_weights: {seating: 100.0}
+  reward_weights: {landing: 100.0}
 
 residual-v1:
   <<: *common_v1

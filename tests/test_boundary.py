@@ -65,8 +65,8 @@ def test_a_core_default_is_what_gymnasium_make_gets() -> None:
     assert {"decimation", "gain_range", "landing_speed_limit", "max_lift_error_mm", "reward_weights", "tracking_normalization"} <= set(untouched)
     resolved = {"reward_weights": "reward", "integrator": "method"}
     for name in untouched:
-        # params resolves to every parameter of the valve file: not comparable with its None.
-        if (name in config or name in resolved) and name != "params":
+        # params and scenario resolve to their full forms (every parameter, the steady cycle).
+        if (name in config or name in resolved) and name not in ("params", "scenario"):
             assert config[resolved.get(name, name)] == DEFAULTS[name], name
     vector = gym.make_vec(fvvha_gym.DEFAULT_ENV_ID, num_envs=2)
     assert vector.unwrapped._batch.longest_episode_steps == [fvvha_gym.episode_steps(**registered)] * 2

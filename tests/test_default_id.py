@@ -91,7 +91,7 @@ def python_ids(source: str, where: str) -> list[Found]:
             docstring = ast.get_docstring(node, clean=False)
             if docstring is not None:
                 found += _examples(docstring, where, node.body[0].lineno, "docstring example")
-    return sorted(set(found), key=lambda f: (int(f.where.rpartition(":")[2]), f.kind))
+    return sorted(set(found), key=lambda f: (int(f.where.rpartition(":")[2]), f.kind, f.env_id))
 
 
 def markdown_ids(text: str, where: str) -> list[Found]:

@@ -38,7 +38,7 @@ def test_the_renamed_arguments_carry_their_units() -> None:
 @pytest.mark.parametrize("old", sorted(OLD))
 def test_an_old_name_warns_at_the_caller_and_gives_the_new_names_configuration(old: str) -> None:
     new = _config.RENAMED[old]
-    with pytest.warns(DeprecationWarning, match=rf"^{old} is renamed {new}; the old name will be removed in the next release") as caught:
+    with pytest.warns(DeprecationWarning, match=rf"^{old} is renamed {new}; the old name will be removed in fvvha-gym 0.3") as caught:
         config = _config.build_config(**{old: OLD[old]})
     assert config == _config.build_config(**{new: OLD[old]}) != _config.build_config()
     assert [w.filename for w in caught] == [__file__]

@@ -19,6 +19,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecNormalize
 
 import fvvha_gym
+from fvvha_gym import _config
 from agents import evaluation
 from agents.config import RunRecord, make_env
 from agents.errors import AgentError
@@ -67,7 +68,9 @@ def test_every_shipped_agent_has_its_export_beside_its_model() -> None:
     for name in SHIPPED:
         policy = NativePolicy(RESULTS / name / "policy.safetensors")
         record = json.loads((RESULTS / name / "run.json").read_text())
-        assert (policy.name, policy.algorithm, policy.env_id, policy.env_kwargs) == (Path(name).name, record["algo"], record["env_id"], record["env_kwargs"])
+        # The policy reads its recorded arguments under their current names, as the run record does.
+        recorded = _config.current_names(record["env_kwargs"], warn=False)
+        assert (policy.name, policy.algorithm, policy.env_id, policy.env_kwargs) == (Path(name).name, record["algo"], record["env_id"], recorded)
         assert (RESULTS / name / "policy.onnx").is_file()
 
 
@@ -158,10 +161,16 @@ def test_the_export_command_writes_both_files(tmp_path: Path) -> None:
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert NativePolicy(out).name == "renamed" and onnx_file.stat().st_size > 10_000
-    # The same tensors and metadata as the shipped export, but for the name.
-    with safe_open(str(out), "numpy") as written, safe_open(str(RESULTS / "residual" / "policy.safetensors"), "numpy") as shipped_file:
-        metadata = [json.loads(f.metadata()["fvvha_policy"]) for f in (written, shipped_file)]
-        assert {**metadata[0], "name": "residual"} == metadata[1]
+    # The same tensors and metadata as the shipped export, but for the name;
+    # the task and its arguments as the core and the package read them
+    # (the shipped file was written before some names changed).
+    shipped_path = RESULTS / "residual" / "policy.safetensors"
+    assert NativePolicy(out)._core.task_config == NativePolicy(shipped_path)._core.task_config
+    with safe_open(str(out), "numpy") as written, safe_open(str(shipped_path), "numpy") as shipped_file:
+        new, old = [json.loads(f.metadata()["fvvha_policy"]) for f in (written, shipped_file)]
+        assert new["env_kwargs"] == _config.current_names(old["env_kwargs"], warn=False)
+        rest = [{k: v for k, v in m.items() if k not in ("name", "env_kwargs", "task_config")} for m in (new, old)]
+        assert rest[0] == rest[1]
         assert sorted(written.keys()) == sorted(shipped_file.keys())
         for key in written.keys():
             np.testing.assert_array_equal(written.get_tensor(key), shipped_file.get_tensor(key))

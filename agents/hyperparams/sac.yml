@@ -36,7 +36,7 @@ default: &default
 # units BIF's pressure loop absorbs the residual (README, agents).
 fvvha_gym/ValveLiftRandomized-v0:
   <<: *default
-  env_kwargs: {residual_scale: 10.0, reward_weights: {seating: 100.0}}
+  env_kwargs: {residual_scale: 10.0, reward_weights: {landing: 100.0}}
 
 # The shipped gain-scheduling agent: factors 1/4 to 4 on the paper's gains.
 fvvha_gym/ValveLiftGainsRandomized-v0:
@@ -47,7 +47,7 @@ fvvha_gym/ValveLiftGainsRandomized-v0:
 # (residual_scale, chosen for the matched-gain loop).
 fvvha_gym/ValveLiftRandomized-v1:
   <<: *default
-  env_kwargs: {reward_weights: {seating: 100.0}}
+  env_kwargs: {reward_weights: {landing: 100.0}}
 
 fvvha_gym/ValveLiftGainsRandomized-v1:
   <<: *default

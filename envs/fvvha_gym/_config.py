@@ -92,52 +92,41 @@ def _caller_stacklevel() -> int:
     return level
 
 
-def current_names(kwargs: Mapping[str, Any], renamed: Mapping[str, str] = RENAMED, *, warn: bool = True) -> dict[str, Any]:
-    """`kwargs` with every old name of `renamed` replaced by its new one.
-
-    With `warn`, each old name emits a ``DeprecationWarning`` pointing at the
-    caller (stored run records and policy files are translated with `warn`
-    False: their names are not the reader's to change). An old name given
-    beside its new one raises ``InvalidInputError``."""
-    out = dict(kwargs)
-    for old, new in renamed.items():
-        if old not in out:
-            continue
-        if new in out:
-            raise invalid_input(f"{old} is the old name of {new}: pass {new} only, not both", field=old, value=kwargs[old], allowed=f"{new} alone")
-        if warn:
-            warnings.warn(
-                f"{old} is renamed {new}; the old name will be removed in the next release (fvvha-gym {RENAMED_UNTIL})",
-                DeprecationWarning,
-                stacklevel=_caller_stacklevel(),
-            )
-        out[new] = out.pop(old)
-    if "reward_weights" in out:
-        out["reward_weights"] = _reward_weights(out["reward_weights"], warn=warn)
-    return out
-
-
 #: Reward terms renamed in fvvha-gym 0.3 (``reward_weights`` keys), old -> new:
 #: one name for the landing in the reward, the cost and the docs, and the
-#: failure weight named as its term. The old keys warn until 0.4.
+#: failure weight named as its term.
 RENAMED_REWARD_TERMS: dict[str, str] = {"seating": "landing", "failure": "failure_penalty"}
 #: The release that drops the old reward-term names.
 RENAMED_REWARD_TERMS_UNTIL = "0.4"
 
 
-def _reward_weights(weights: Any, *, warn: bool) -> Any:
-    """`weights` with the old term names of :data:`RENAMED_REWARD_TERMS` renamed."""
-    if not isinstance(weights, Mapping) or not set(weights) & set(RENAMED_REWARD_TERMS):
-        return weights
-    out = dict(weights)
-    for old, new in RENAMED_REWARD_TERMS.items():
+def current_names(kwargs: Mapping[str, Any], renamed: Mapping[str, str] = RENAMED, *, warn: bool = True) -> dict[str, Any]:
+    """`kwargs` with every old name of `renamed` replaced by its new one, and
+    the old term names of :data:`RENAMED_REWARD_TERMS` in ``reward_weights``.
+
+    With `warn`, each old name emits a ``DeprecationWarning`` pointing at the
+    caller (stored run records and policy files are translated with `warn`
+    False: their names are not the reader's to change). An old name given
+    beside its new one raises ``InvalidInputError``."""
+    out = _renamed(kwargs, renamed, "{old} is renamed {new}", RENAMED_UNTIL, warn=warn)
+    weights = out.get("reward_weights")
+    if isinstance(weights, Mapping):
+        out["reward_weights"] = _renamed(weights, RENAMED_REWARD_TERMS, "reward_weights[{old!r}] is renamed {new!r}", RENAMED_REWARD_TERMS_UNTIL, warn=warn, field="reward_weights.")
+    return out
+
+
+def _renamed(entries: Mapping[str, Any], renamed: Mapping[str, str], what: str, until: str, *, warn: bool, field: str = "") -> dict[str, Any]:
+    """`entries` with the old names of `renamed` as the new ones; `what`
+    says a renaming in the warning, `field` prefixes the names in errors."""
+    out = dict(entries)
+    for old, new in renamed.items():
         if old not in out:
             continue
         if new in out:
-            raise invalid_input(f"reward_weights: {old} is the old name of {new}: pass {new} only", field=f"reward_weights.{old}", value=out[old], allowed=f"{new} alone")
+            raise invalid_input(f"{field}{old} is the old name of {new}: pass {new} only, not both", field=field + old, value=entries[old], allowed=f"{new} alone")
         if warn:
             warnings.warn(
-                f"reward_weights[{old!r}] is renamed {new!r}; the old name will be removed in fvvha-gym {RENAMED_REWARD_TERMS_UNTIL}",
+                what.format(old=old, new=new) + f"; the old name will be removed in fvvha-gym {until}",
                 DeprecationWarning,
                 stacklevel=_caller_stacklevel(),
             )

@@ -194,6 +194,18 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
+    * All versions, fvvha-gym 0.3 (no trajectory, observation, action or
+      reward changes): the reward term ``seating`` is ``landing`` (in
+      ``info`` and ``reward_weights``) and the weight ``failure`` is
+      ``failure_penalty``; the old weight names warn until 0.4. The options
+      are read by the core, whose errors name the entry's path
+      (``params.m``, ``scenario[1].lift_mm``); a value of the wrong type or
+      an unknown argument raises ``InvalidTypeError`` (an
+      ``InvalidInputError`` and a ``TypeError``). ``simulate`` defaults to
+      the newest id's setup (``DEFAULT_ENV_ID``). The ``-v0`` and ``-v1``
+      ids write out their readings and integrator (``sensor_noise=None``,
+      ``estimator="measured"``, ``seat_logic=False``, ``integrator="rk4"``,
+      ``substeps=8``), the values they always had.
     * All versions, fvvha-gym 0.2: the arguments ``lift``, ``engine_speed``
       and ``max_lift_error`` are ``lift_mm``, ``engine_speed_rpm`` and
       ``max_lift_error_mm``, and ``simulate(controller=)`` is

@@ -44,7 +44,7 @@ fn invalid_parameters_sensors_gains_and_options_are_named() {
     let sensors = SensorConfig { p_b: Channel { noise_std: f64::NAN, quantum: 0.0 }, ..SensorConfig::default() };
     let err =
         ClosedLoop::new(p, AnyController::None, schedule(), SimConfig { sensors, ..SimConfig::default() }).unwrap_err();
-    assert!(err.to_string().contains("sensors.p_b"), "{err}");
+    assert!(err.to_string().contains("sensor_noise.p_b"), "{err}");
 
     let err = ClosedLoop::new(p, AnyController::None, schedule(), SimConfig { substeps: 0, ..SimConfig::default() })
         .unwrap_err();

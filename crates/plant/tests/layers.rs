@@ -187,7 +187,8 @@ fn path_tree(tokens: &[(usize, Token)], at: &mut usize, mut prefix: Vec<String>)
     loop {
         match tokens.get(*at).map(|(_, t)| t) {
             Some(Token::Word(word)) => {
-                if !(word == "self" && !prefix.is_empty()) {
+                // `self` after a prefix names the prefix itself (`a::{self, b}`).
+                if word != "self" || prefix.is_empty() {
                     prefix.push(word.clone());
                 }
                 *at += 1;

@@ -233,7 +233,10 @@ fn read_int(int: &Bound<'_, PyInt>) -> PyValue {
         let negative = int.lt(0).unwrap_or(false);
         PyValue::Float(int.extract::<f64>().unwrap_or(if negative { f64::NEG_INFINITY } else { f64::INFINITY }))
     };
-    int.extract::<i64>().map(PyValue::Int).or_else(|_| int.extract::<u64>().map(PyValue::UInt)).unwrap_or_else(|_| beyond())
+    int.extract::<i64>()
+        .map(PyValue::Int)
+        .or_else(|_| int.extract::<u64>().map(PyValue::UInt))
+        .unwrap_or_else(|_| beyond())
 }
 
 fn read_items(items: Bound<'_, PyAny>, path: &mut String, depth: usize) -> PyResult<PyValue> {

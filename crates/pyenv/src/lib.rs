@@ -33,7 +33,9 @@ use errors::{
     inject_panic, invalid_type_class, GainFileError, InternalError, InvalidInputError, InvalidParameterError,
     NumericalFailureError, ParameterFileError, PolicyFileError, SnapshotError, ERROR_ATTRIBUTES,
 };
-use params::{default_params, default_task_args, parameter_info, plant_rhs, resolve_gains, resolve_params, task_config};
+use params::{
+    default_params, default_task_args, parameter_info, plant_rhs, resolve_gains, resolve_params, task_config,
+};
 use policy::NativePolicy;
 use simulation::simulate;
 

@@ -128,12 +128,18 @@ pub struct PolicyMetadata {
     pub data_sha256: String,
 }
 
+/// One dense layer's tensors: the weight as rows x columns in row-major
+/// order, rows, columns, and the bias.
+pub(super) type DenseTensors = (Vec<f32>, usize, usize, Vec<f32>);
+
+/// The observation's mean and variance.
+pub(super) type ObservationStatistics = (Vec<f64>, Vec<f64>);
+
 /// The parsed file: metadata and the tensors it names, as plain vectors.
 pub(super) struct PolicyFile {
     pub metadata: PolicyMetadata,
-    /// (weight as rows x columns in row-major order, rows, columns, bias) per layer.
-    pub layers: Vec<(Vec<f32>, usize, usize, Vec<f32>)>,
-    pub mean_var: Option<(Vec<f64>, Vec<f64>)>,
+    pub layers: Vec<DenseTensors>,
+    pub mean_var: Option<ObservationStatistics>,
     pub low: Vec<f32>,
     pub high: Vec<f32>,
 }
@@ -216,10 +222,7 @@ fn check_digest(data: &[u8], recorded: &str) -> Result<(), PolicyError> {
 /// The dense layers' weights and biases as [`PolicyFile::layers`] holds
 /// them, each layer taking the previous one's outputs (the first the
 /// observation).
-fn read_layers(
-    tensors: &Tensors,
-    metadata: &PolicyMetadata,
-) -> Result<Vec<(Vec<f32>, usize, usize, Vec<f32>)>, PolicyError> {
+fn read_layers(tensors: &Tensors, metadata: &PolicyMetadata) -> Result<Vec<DenseTensors>, PolicyError> {
     if metadata.layers.is_empty() {
         return Err(metadata_error("no layers".into()));
     }
@@ -249,7 +252,7 @@ fn read_layers(
 fn read_normalization(
     tensors: &Tensors,
     metadata: &PolicyMetadata,
-) -> Result<Option<(Vec<f64>, Vec<f64>)>, PolicyError> {
+) -> Result<Option<ObservationStatistics>, PolicyError> {
     let obs_dim = metadata.observation_names.len();
     match metadata.normalization {
         None => Ok(None),

@@ -132,10 +132,10 @@ mod tests {
 
     fn outcome(tracking: f64, effort: f64, landing: f64) -> StepOutcome {
         StepOutcome {
-            reward: tracking + effort + seating,
+            reward: tracking + effort + landing,
             tracking,
             effort,
-            seating,
+            landing,
             failure_penalty: 0.0,
             cost: 0.0,
             terminated: None,
