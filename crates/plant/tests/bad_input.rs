@@ -114,5 +114,5 @@ fn bad_estimators_seat_logic_settings_and_sensor_files_are_named() {
     std::fs::remove_file(&path).unwrap();
     assert!(matches!(err, Error::ParameterFile { .. }) && err.to_string().contains("noise"), "{err}");
     let err = SensorConfig::resolve("noisy").unwrap_err();
-    assert!(matches!(err, Error::InvalidChoice { name: "sensors", .. }), "{err}");
+    assert!(matches!(err, Error::InvalidChoice { name: "sensor_noise", .. }), "{err}");
 }

@@ -17,37 +17,11 @@ use rayon::prelude::*;
 use crate::convert::from_python;
 use crate::errors::{detached, guarded, invalid_input, to_py, Value};
 use crate::params::params_map;
+use crate::results::{cycle_info, Autoreset, StepSummary};
 
 /// The most environments of one batch and threads of its pool.
 const MAX_ENVS: usize = 65_536;
 const MAX_THREADS: usize = 1024;
-
-/// When an environment of the batch resets itself after its episode ended
-/// (Gymnasium's `AutoresetMode`).
-#[pyclass(eq, eq_int, frozen, from_py_object, module = "fvvha_gym._core")]
-#[derive(Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Autoreset {
-    /// Never: the caller resets (single environments).
-    Disabled,
-    /// Gymnasium's NEXT_STEP: the step after the end returns the reset.
-    NextStep,
-    /// SB3's and Gymnasium's SAME_STEP: the ending step returns the reset
-    /// observation and the final one separately.
-    SameStep,
-}
-
-#[pymethods]
-impl Autoreset {
-    /// Pickled by name, as the class attribute it is.
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>, &'static str))> {
-        let name = match self {
-            Self::Disabled => "Disabled",
-            Self::NextStep => "NextStep",
-            Self::SameStep => "SameStep",
-        };
-        Ok((py.import("builtins")?.getattr("getattr")?, (py.get_type::<Self>().into_any(), name)))
-    }
-}
 
 /// `num_envs` tasks stepped together, in parallel, with the GIL released.
 #[pyclass(module = "fvvha_gym._core")]
@@ -581,39 +555,6 @@ impl TaskBatch {
         }
         Ok(summary)
     }
-}
-
-/// What `TaskBatch.step_into` returns besides the arrays it writes.
-#[pyclass(frozen, get_all, module = "fvvha_gym._core")]
-#[derive(Default)]
-pub(crate) struct StepSummary {
-    /// Some environment completed an engine cycle.
-    any_cycle: bool,
-    /// Some environment's episode was reset by SAME_STEP (its final
-    /// observation is in `outputs["final_obs"]`).
-    any_final: bool,
-    /// Every environment stepped (none was reset by NEXT_STEP or left alone).
-    all_stepped: bool,
-    /// Per environment, why its episode terminated (one of
-    /// `TERMINATION_REASONS`); None when no episode terminated.
-    terminations: Option<Vec<Option<&'static str>>>,
-    /// Per environment, the message of its numerical failure; None when no
-    /// episode failed.
-    failures: Option<Vec<Option<String>>>,
-}
-
-/// `info["cycle"]`: the metrics by name, a metric the cycle could not
-/// measure (NaN in the core) as None.
-pub(crate) fn cycle_info<'py>(py: Python<'py>, metrics: &CycleMetrics) -> PyResult<Bound<'py, PyDict>> {
-    let info = PyDict::new(py);
-    for (name, value) in CycleMetrics::NAMES.into_iter().zip(metrics.to_array()) {
-        if value.is_nan() {
-            info.set_item(name, py.None())?;
-        } else {
-            info.set_item(name, value)?;
-        }
-    }
-    Ok(info)
 }
 
 /// What `TaskBatch.step_one` returns: Gymnasium's step.

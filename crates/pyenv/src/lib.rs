@@ -21,6 +21,7 @@ mod convert;
 mod errors;
 mod params;
 mod policy;
+mod results;
 mod simulation;
 
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
@@ -28,7 +29,7 @@ use fvvha_plant::task::{Termination, DEFAULT_FAILURE_PENALTY, OBS_BOUND};
 use fvvha_plant::Trajectory;
 use pyo3::prelude::*;
 
-use batch::{restore_batch, Autoreset, StepSummary, TaskBatch, FLAG_ROWS, VALUE_ROWS};
+use batch::{restore_batch, TaskBatch, FLAG_ROWS, VALUE_ROWS};
 use errors::{
     inject_panic, invalid_type_class, GainFileError, InternalError, InvalidInputError, InvalidParameterError,
     NumericalFailureError, ParameterFileError, PolicyFileError, SnapshotError, ERROR_ATTRIBUTES,
@@ -37,6 +38,7 @@ use params::{
     default_params, default_task_args, parameter_info, plant_rhs, resolve_gains, resolve_params, task_config,
 };
 use policy::NativePolicy;
+use results::{Autoreset, StepSummary};
 use simulation::simulate;
 
 #[pymodule]

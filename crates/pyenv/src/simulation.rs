@@ -8,10 +8,10 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::batch::cycle_info;
 use crate::convert::from_python;
 use crate::errors::{detached, guarded, invalid_input, Value};
 use crate::policy::NativePolicy;
+use crate::results::cycle_info;
 
 /// The most control ticks of one `simulate` run (2000 s at 50 kHz) and
 /// samples of its trajectory (80 MB of ten float64 channels).
