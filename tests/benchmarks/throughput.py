@@ -3,7 +3,8 @@
     python tests/benchmarks/throughput.py [--seconds 2] [--json]
 
 Measures, in one run: the single environment through ``gymnasium.make``
-(decimation 10), the Rust vector environment at 1, 8, 64 and 256 copies (at
+(decimation 10), the Rust vector environment at 1, 8, 64 and 256 copies
+(with one copy against the single env on ``ENV_ID`` and on the default id) (at
 64 also on one thread, for the two-thread speedup), Gymnasium's
 ``SyncVectorEnv`` over as many single environments, and the plain NumPy
 implementation of the same plant and BIF step (tests/numpy_reference.py).
@@ -49,8 +50,8 @@ def rate(step: Callable[[], None], copies: int, seconds: float) -> float:
     return calls * copies / elapsed
 
 
-def single_env(seconds: float) -> float:
-    env = gym.make(ENV_ID)
+def single_env(seconds: float, env_id: str = ENV_ID) -> float:
+    env = gym.make(env_id)
     env.reset(seed=0)
     action = np.zeros(1, np.float32)
 
@@ -108,10 +109,12 @@ def main() -> None:
     two, one = by[("Rust vector env", 64)], by[("Rust vector env, 1 thread", 64)]
     print(f"\nvector env at 64 copies: {two / one:.2f}x its one-thread throughput on {fvvha_gym.ValveLiftVectorEnv(num_envs=1).num_threads} threads; "
           f"{two / by[('SyncVectorEnv of single envs', 64)]:.1f}x SyncVectorEnv; {two / by[('NumPy plant + BIF', 64)]:.0f}x NumPy")
-    # Alternating pairs: on a shared machine a single pair's ratio varies by +-20 %.
-    ratios = [rust_vector(1, s / 2) / single_env(s / 2) for _ in range(7)]
-    print(f"vector env with 1 copy: {statistics.median(ratios):.2f}x the single env (median of 7 alternating pairs, "
-          f"{min(ratios):.2f}-{max(ratios):.2f})")
+    # Alternating pairs: on a shared machine a single pair's ratio varies by +-20 %. On the
+    # default id too: its costlier step has its own fixed cost per vector step.
+    for env_id in dict.fromkeys((ENV_ID, fvvha_gym.DEFAULT_ENV_ID)):
+        ratios = [rust_vector(1, s / 2, env_id=env_id) / single_env(s / 2, env_id) for _ in range(7)]
+        print(f"vector env with 1 copy on {env_id}: {statistics.median(ratios):.2f}x the single env "
+              f"(median of 7 alternating pairs, {min(ratios):.2f}-{max(ratios):.2f})")
     integrators(s)
 
 
