@@ -184,7 +184,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``estimator`` | str or mapping | ``"measured"`` | what the analytic controllers read: ``"measured"`` (the readings), ``"lowpass"`` (a first-order filter per channel), ``"model"`` (P_B, P_D from the nominal chamber model corrected by the readings), or ``{"kind", "cutoff_hz", "pressure_correction"}`` |
     | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
     | ``tracking_normalization`` | str | ``"step"`` | ``"step"`` or ``"cycle"``: the tracking term per step, or scaled so that every engine cycle counts alike |
-    | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess |
+    | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess and a cycle fails its spec |
+    | ``late_closing_limit_deg`` | float | 10.0 | deg CA, in [0, 720]: late closing above which a cycle fails its spec (``info["cycle"]["spec_met"]``) |
     | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``landing`` [1/(m/s)^2], ``failure_penalty`` (the penalty of a numerical failure), each in [0, 1e6]; ``seating`` and ``failure`` are their old names (deprecated) |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
@@ -205,7 +206,10 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
       the newest id's setup (``DEFAULT_ENV_ID``). The ``-v0`` and ``-v1``
       ids write out their readings and integrator (``sensor_noise=None``,
       ``estimator="measured"``, ``seat_logic=False``, ``integrator="rk4"``,
-      ``substeps=8``), the values they always had.
+      ``substeps=8``), the values they always had. ``info["cycle"]`` judges
+      the valve event: ``bounce_mm`` and ``spec_met`` (hardest landing
+      within ``landing_speed_limit``, late closing within the new option
+      ``late_closing_limit_deg``, no bounce).
     * All versions, fvvha-gym 0.2: the arguments ``lift``, ``engine_speed``
       and ``max_lift_error`` are ``lift_mm``, ``engine_speed_rpm`` and
       ``max_lift_error_mm``, and ``simulate(controller=)`` is

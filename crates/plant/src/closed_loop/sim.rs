@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::closed_loop::metrics::{CycleAccumulator, CycleMetrics};
+use crate::closed_loop::metrics::{CycleAccumulator, CycleMetrics, ValveEventSpec};
 use crate::control::{AnyController, Controller};
 use crate::error::{count_range, require_finite, Error, Result};
 use crate::physics::ode::{Method, OdeSystem};
@@ -43,6 +43,8 @@ pub struct SimConfig {
     /// cheaper held-valve step (docs/performance.md, Integrator); off, every substep
     /// integrates the full plant.
     pub held_shortcut: bool,
+    /// The valve-event spec each cycle's metrics are judged by.
+    pub spec: ValveEventSpec,
 }
 
 impl Default for SimConfig {
@@ -53,6 +55,7 @@ impl Default for SimConfig {
             noise_seed: 0,
             sensors: SensorConfig::default(),
             held_shortcut: true,
+            spec: ValveEventSpec::default(),
         }
     }
 }
@@ -325,7 +328,7 @@ impl<C: Controller> ClosedLoop<C> {
         let t_end = self.time();
         let cycle = self.schedule.cycle_at(t_end);
         let completed_cycle = if cycle.index != self.cycle.cycle().index {
-            let finished = self.cycle.finish();
+            let finished = self.cycle.finish(&self.config.spec);
             self.cycle = CycleAccumulator::new(cycle);
             Some(finished)
         } else {

@@ -79,6 +79,8 @@ pub struct TaskArgs {
     pub tracking_normalization: TrackingNormalization,
     /// Landing speed above which a landing costs its excess \[m/s\].
     pub landing_speed_limit: f64,
+    /// Late closing above which a cycle fails its spec \[deg CA\].
+    pub late_closing_limit_deg: f64,
 }
 
 /// None reads as the default of the field's type.
@@ -232,6 +234,7 @@ impl Default for TaskArgs {
             max_episode_steps: config.max_episode_steps,
             tracking_normalization: config.tracking_normalization,
             landing_speed_limit: config.landing_speed_limit,
+            late_closing_limit_deg: config.late_closing_limit_deg,
         }
     }
 }
@@ -274,6 +277,7 @@ impl TaskArgs {
             reward: self.reward_weights,
             tracking_normalization: self.tracking_normalization,
             landing_speed_limit: self.landing_speed_limit,
+            late_closing_limit_deg: self.late_closing_limit_deg,
             params: resolve_params(self.params.as_ref(), self.valve)?,
             max_lift_error_mm: self.max_lift_error_mm,
             method: self.integrator,

@@ -8,12 +8,14 @@ use serde::{Deserialize, Serialize};
 use super::randomization::{check_corners, randomized};
 use super::reward::{RewardWeights, TrackingNormalization, DEFAULT_LANDING_SPEED_LIMIT};
 use super::scenario::Scenario;
+use crate::closed_loop::metrics::{ValveEventSpec, DEFAULT_LATE_CLOSING_LIMIT_DEG};
 use crate::closed_loop::sim::{DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
 use crate::control::{BacksteppingGains, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
 use crate::physics::ode::Method;
 use crate::physics::params::Params;
 use crate::physics::sensors::SensorConfig;
+use crate::reference::CYCLE_DEG;
 
 /// What the agent's action acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,6 +92,11 @@ pub struct TaskConfig {
     /// left out when it is the default.
     #[serde(skip_serializing_if = "is_default_landing_limit")]
     pub landing_speed_limit: f64,
+    /// Late closing above which a cycle fails its spec (`info["cycle"]`'s
+    /// `spec_met`) \[deg CA\], in [0, 720] (default
+    /// [`DEFAULT_LATE_CLOSING_LIMIT_DEG`]); left out when it is the default.
+    #[serde(skip_serializing_if = "is_default_late_closing_limit")]
+    pub late_closing_limit_deg: f64,
     /// Overrides of the nominal parameters by name.
     pub params: BTreeMap<String, f64>,
     /// An episode terminates when |lift - x_1d| exceeds this \[mm\].
@@ -125,6 +132,7 @@ impl Default for TaskConfig {
             reward: RewardWeights::default(),
             tracking_normalization: TrackingNormalization::PerStep,
             landing_speed_limit: DEFAULT_LANDING_SPEED_LIMIT,
+            late_closing_limit_deg: DEFAULT_LATE_CLOSING_LIMIT_DEG,
             params: BTreeMap::new(),
             max_lift_error_mm: 10.0,
             method: Method::Rk4,
@@ -186,6 +194,7 @@ impl TaskConfig {
             count("max_episode_steps", steps, MAX_EPISODE_STEPS)?;
         }
         real("landing_speed_limit", self.landing_speed_limit, [0.0, 100.0], "m/s")?;
+        real("late_closing_limit_deg", self.late_closing_limit_deg, [0.0, CYCLE_DEG], "deg CA")?;
         let w = self.reward;
         for (name, value) in [
             ("reward_weights.tracking", w.tracking),
@@ -236,6 +245,20 @@ impl TaskConfig {
 
 fn is_default_landing_limit(limit: &f64) -> bool {
     *limit == DEFAULT_LANDING_SPEED_LIMIT
+}
+
+fn is_default_late_closing_limit(limit: &f64) -> bool {
+    *limit == DEFAULT_LATE_CLOSING_LIMIT_DEG
+}
+
+impl TaskConfig {
+    /// The valve-event spec each cycle is judged by.
+    pub fn spec(&self) -> ValveEventSpec {
+        ValveEventSpec {
+            landing_speed_limit: self.landing_speed_limit,
+            late_closing_limit_deg: self.late_closing_limit_deg,
+        }
+    }
 }
 
 /// `base` with the gain factors `f` on k_1, k_2 (k_2s1, k_2s2), k_vs (k_vs1,

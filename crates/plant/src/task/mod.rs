@@ -114,6 +114,7 @@ impl Task {
             substeps: config.substeps,
             noise_seed: sensor_seed,
             sensors: config.sensors,
+            spec: config.spec(),
             ..SimConfig::default()
         };
         ClosedLoop::new(truth, controller, schedule, sim_config)

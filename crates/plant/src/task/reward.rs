@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::outcome::StepOutcome;
+pub use crate::closed_loop::metrics::DEFAULT_LANDING_SPEED_LIMIT;
 
 /// Weights of the reward terms.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -80,11 +81,6 @@ pub(super) fn tracking(
     -weights.tracking * scale * squared_error_mm / f64::from(ticks.max(1))
 }
 
-/// The default landing-speed limit of the landing cost: 0.3 m/s \[m/s\].
-/// Electro-hydraulic valve trains are designed to seat at a few tenths of a
-/// m/s (a cam's closing ramp seats at about 0.2-0.5 m/s); above that, seat
-/// wear and noise grow with the impact energy, i.e. with v^2.
-pub const DEFAULT_LANDING_SPEED_LIMIT: f64 = 0.3;
 
 /// The landing cost of one landing at `speed` \[m/s\]: its excess over
 /// `limit`, 0 at or below it \[m/s\].

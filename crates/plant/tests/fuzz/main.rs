@@ -34,6 +34,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
+use fvvha_plant::closed_loop::metrics::ValveEventSpec;
 use fvvha_plant::closed_loop::sim::MAX_SUBSTEPS;
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
 use fvvha_plant::physics::params::{FieldInfo, FIELDS, VALVE_PRESETS};
@@ -125,6 +126,8 @@ fn closed_loop_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         noise_seed: r.u64(),
         sensors: decode_sensors(r),
         held_shortcut: r.u8() % 4 != 0,
+        // Any limits: the spec only compares the metrics with them.
+        spec: ValveEventSpec { landing_speed_limit: r.number(-1.0, 2.0), late_closing_limit_deg: r.number(-10.0, 1e3) },
     };
     let schedule = match LiftSchedule::steady(decode_cycle(r)) {
         Ok(s) => s,
@@ -256,6 +259,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         },
         tracking_normalization: r.pick(&[TrackingNormalization::PerStep, TrackingNormalization::PerCycle]),
         landing_speed_limit: if arbitrary && r.u8() == 0 { -number(r, 0.0, 1.0) } else { number(r, 0.0, 2.0) },
+        late_closing_limit_deg: if arbitrary && r.u8() == 0 { 720.0 + number(r, 0.0, 1e3) } else { number(r, 0.0, 100.0) },
         params,
         max_lift_error_mm: number(r, 0.1, 20.0),
         method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler, Method::Ros2]),

@@ -1,0 +1,86 @@
+"""The valve-event spec of every cycle: ``bounce_mm`` and ``spec_met`` in
+``info["cycle"]`` and in ``simulate``'s cycles, its limits as options, and
+the BIF table of docs/environments.md recomputed."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fvvha_gym
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _first_cycle(env: gym.Env, residual_after_closing: float) -> dict[str, Any]:
+    """Runs BIF with a zero residual while the reference is open and
+    `residual_after_closing` once it has returned to 0; the first cycle."""
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, np.float32)
+    opened = False
+    while True:
+        _, _, terminated, truncated, info = env.step(action)
+        assert not (terminated or truncated)
+        opened |= info["reference"] > 0.0
+        if opened and info["reference"] == 0.0:
+            action[:] = residual_after_closing
+        if "cycle" in info:
+            return info["cycle"]
+
+
+def test_a_hover_above_the_seat_fails_the_spec_by_its_late_closing() -> None:
+    env = gym.make(fvvha_gym.DEFAULT_ENV_ID)
+    # A positive residual once the reference closed holds the valve off its
+    # seat: the soft landing a hovering agent buys with late closing.
+    hover = _first_cycle(env, 0.4)
+    assert hover["late_closing_deg"] > 100.0 and not hover["spec_met"], hover
+    assert {"bounce_mm", "spec_met"} <= set(hover)
+    # A lenient enough spec passes the same kind of cycle only when the limits allow it.
+    lenient = gym.make(fvvha_gym.DEFAULT_ENV_ID, late_closing_limit_deg=720.0, landing_speed_limit=100.0)
+    cycle = _first_cycle(lenient, 0.0)
+    assert cycle["spec_met"] == (cycle["bounce_mm"] <= 0.02), cycle
+
+
+def test_the_spec_metrics_are_in_every_cycle_and_finite() -> None:
+    result = fvvha_gym.simulate("bif", cycles=2)
+    for cycle in result.cycles:
+        assert isinstance(cycle["spec_met"], bool) or cycle["spec_met"] in (0, 1)
+        assert math.isfinite(cycle["bounce_mm"]) and cycle["bounce_mm"] >= 0.0
+
+
+@pytest.mark.parametrize("value", [-1.0, float("nan"), 721.0])
+def test_a_bad_late_closing_limit_is_refused_by_name(value: float) -> None:
+    with pytest.raises(fvvha_gym.InvalidInputError) as raised:
+        gym.make(fvvha_gym.DEFAULT_ENV_ID, late_closing_limit_deg=value)
+    assert raised.value.field == "late_closing_limit_deg" and "720" in raised.value.allowed
+
+
+def test_the_default_limits_come_from_the_core() -> None:
+    defaults = fvvha_gym._core.default_task_args()
+    assert defaults["late_closing_limit_deg"] == 10.0 and defaults["landing_speed_limit"] == 0.3
+
+
+@pytest.mark.slow
+def test_the_bif_spec_table_of_the_environments_page_is_what_simulate_gives() -> None:
+    page = (ROOT / "docs" / "environments.md").read_text()
+    rows = re.findall(
+        r"^\| (\d+) r/min, (\d+) mm \| ([\d.]+) ms, (\d+) deg CA \| ([\d.]+) m/s \| ([\d.]+) mm \| (\d+) of (\d+) \|$", page, re.MULTILINE
+    )
+    assert len(rows) == 5
+    for rpm, lift, late_ms, late_deg, landing, bounce, met, total in rows:
+        cycles = []
+        for seed in range(3):
+            result = fvvha_gym.simulate("bif", engine_speed_rpm=float(rpm), lift_mm=float(lift), cycles=6, seed=seed)
+            cycles += list(result.cycles)[3:]
+        assert len(cycles) == int(total)
+        assert f"{max(c['late_closing_ms'] for c in cycles):.1f}" == late_ms
+        assert f"{max(c['late_closing_deg'] for c in cycles):.0f}" == late_deg
+        assert f"{max(c['seating_velocity'] for c in cycles):.2f}" == landing
+        assert float(bounce) == pytest.approx(max(c["bounce_mm"] for c in cycles), abs=0.5 * 10 ** -len(bounce.split(".")[1]))
+        assert sum(bool(c["spec_met"]) for c in cycles) == int(met)
