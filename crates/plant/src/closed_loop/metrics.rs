@@ -32,7 +32,10 @@ pub struct ValveEventSpec {
 
 impl Default for ValveEventSpec {
     fn default() -> Self {
-        Self { landing_speed_limit: DEFAULT_LANDING_SPEED_LIMIT, late_closing_limit_deg: DEFAULT_LATE_CLOSING_LIMIT_DEG }
+        Self {
+            landing_speed_limit: DEFAULT_LANDING_SPEED_LIMIT,
+            late_closing_limit_deg: DEFAULT_LATE_CLOSING_LIMIT_DEG,
+        }
     }
 }
 
@@ -274,24 +277,34 @@ mod tests {
         assert!((m.late_closing_deg.unwrap() - late * 1e-3 * deg_per_second(1200.0)).abs() < 1e-9);
     }
 
-    #[test]
-    fn a_valve_that_stays_open_closes_late_until_the_cycle_ends() {
+    const DT: f64 = 2e-5;
+
+    /// One 1200 r/min, 12 mm cycle of 5000 ticks whose lift and landing
+    /// `valve(reference, time since the reference closed)` gives, and the
+    /// time the reference closed \[s\].
+    fn run_cycle(mut valve: impl FnMut(f64, Option<f64>) -> (f64, Option<f64>)) -> (CycleMetrics, f64) {
         let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
         let mut acc = CycleAccumulator::new(schedule.cycle_at(0.0));
-        let dt = 2e-5;
         let (mut opened, mut closed_at) = (false, None);
         for k in 1..=5000 {
-            let t = k as f64 * dt;
+            let t = k as f64 * DT;
             let reference = schedule.sample(t).lift;
             opened |= reference > 0.0;
             if opened && reference == 0.0 && closed_at.is_none() {
                 closed_at = Some(t);
             }
-            acc.observe(t, 1e-3, reference, 0.0, None);
+            let (lift, landing) = valve(reference, closed_at.map(|c| t - c));
+            acc.observe(t, lift, reference, 0.0, landing);
         }
-        let m = acc.finish(&ValveEventSpec::default());
-        let expected = (5000.0 * dt - closed_at.unwrap()) * 1e3;
+        (acc.finish(&ValveEventSpec::default()), closed_at.unwrap())
+    }
+
+    #[test]
+    fn a_valve_that_stays_open_closes_late_until_the_cycle_ends() {
+        let (m, closed_at) = run_cycle(|_, _| (1e-3, None));
+        let expected = (5000.0 * DT - closed_at) * 1e3;
         assert!((m.late_closing_ms.unwrap() - expected).abs() < 1e-9, "{m:?}");
+        let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
         let never_opened = CycleAccumulator::new(schedule.cycle_at(0.0)).finish(&ValveEventSpec::default());
         assert_eq!(never_opened.late_closing_ms, None);
     }
@@ -299,26 +312,12 @@ mod tests {
     /// A cycle that follows the reference exactly, then, once the reference
     /// is at 0, lands at `landing` m/s and hops to `hop` m for 1 ms.
     fn landing_then_hop(landing: f64, hop: f64) -> CycleMetrics {
-        let schedule = LiftSchedule::steady(CycleSpec::paper(1200.0, 0.012)).unwrap();
-        let mut acc = CycleAccumulator::new(schedule.cycle_at(0.0));
-        let dt = 2e-5;
-        let (mut opened, mut closed_at) = (false, None);
-        for k in 1..=5000 {
-            let t = k as f64 * dt;
-            let reference = schedule.sample(t).lift;
-            opened |= reference > 0.0;
-            if opened && reference == 0.0 && closed_at.is_none() {
-                closed_at = Some(t);
-            }
-            let since = closed_at.map(|c| t - c);
-            let lift = match since {
-                Some(s) if (1e-3..2e-3).contains(&s) => hop,
-                _ => reference,
-            };
-            let touchdown = (since == Some(0.0)).then_some(landing);
-            acc.observe(t, lift, reference, 0.0, touchdown);
-        }
-        acc.finish(&ValveEventSpec::default())
+        let (m, _) = run_cycle(|reference, since| match since {
+            Some(s) if (1e-3..2e-3).contains(&s) => (hop, None),
+            Some(0.0) => (reference, Some(landing)),
+            _ => (reference, None),
+        });
+        m
     }
 
     #[test]

@@ -81,7 +81,6 @@ pub(super) fn tracking(
     -weights.tracking * scale * squared_error_mm / f64::from(ticks.max(1))
 }
 
-
 /// The landing cost of one landing at `speed` \[m/s\]: its excess over
 /// `limit`, 0 at or below it \[m/s\].
 pub(super) fn landing_cost(speed: f64, limit: f64) -> f64 {

@@ -259,7 +259,11 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         },
         tracking_normalization: r.pick(&[TrackingNormalization::PerStep, TrackingNormalization::PerCycle]),
         landing_speed_limit: if arbitrary && r.u8() == 0 { -number(r, 0.0, 1.0) } else { number(r, 0.0, 2.0) },
-        late_closing_limit_deg: if arbitrary && r.u8() == 0 { 720.0 + number(r, 0.0, 1e3) } else { number(r, 0.0, 100.0) },
+        late_closing_limit_deg: if arbitrary && r.u8() == 0 {
+            720.0 + number(r, 0.0, 1e3)
+        } else {
+            number(r, 0.0, 100.0)
+        },
         params,
         max_lift_error_mm: number(r, 0.1, 20.0),
         method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler, Method::Ros2]),
