@@ -84,3 +84,39 @@ def test_the_bif_spec_table_of_the_environments_page_is_what_simulate_gives() ->
         assert f"{max(c['seating_velocity'] for c in cycles):.2f}" == landing
         assert float(bounce) == pytest.approx(max(c["bounce_mm"] for c in cycles), abs=0.5 * 10 ** -len(bounce.split(".")[1]))
         assert sum(bool(c["spec_met"]) for c in cycles) == int(met)
+
+
+def _cycle_costs(env: gym.Env, hover: float) -> tuple[dict[str, float], dict[str, Any]]:
+    """The first cycle's summed cost parts and its metrics, with BIF's residual
+    0 until the closing reference is below 0.5 mm and `hover` from then on
+    (0.4 holds the valve off its seat until the cycle ends)."""
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, np.float32)
+    peaked, sums = False, {"cost": 0.0, "cost_landing": 0.0, "cost_late_closing": 0.0}
+    while True:
+        _, _, _, _, info = env.step(action)
+        for key in sums:
+            assert math.isfinite(info[key]) and info[key] >= 0.0
+            sums[key] += info[key]
+        peaked |= info["reference"] > 0.011
+        if peaked and info["reference"] < 0.5e-3:
+            action[:] = hover
+        if "cycle" in info:
+            return sums, info["cycle"]
+
+
+def test_the_cost_is_its_parts_and_its_late_closing_part_is_the_excess() -> None:
+    weight = 0.03
+    env = gym.make(fvvha_gym.DEFAULT_ENV_ID, late_closing_cost_weight=weight)
+    hover, cycle = _cycle_costs(env, 0.4)
+    assert hover["cost"] == pytest.approx(hover["cost_landing"] + hover["cost_late_closing"])
+    # The hover stays off its seat until the cycle ends: its part is the
+    # weight times the late closing's excess over the limit.
+    assert cycle["late_closing_deg"] > 300.0
+    assert hover["cost_late_closing"] == pytest.approx(weight * (cycle["late_closing_deg"] - 10.0), rel=1e-9)
+    bif, _ = _cycle_costs(env, 0.0)
+    # Hovering to land softly costs more than BIF's hard landing and late closing together.
+    assert hover["cost"] > 2 * bif["cost"] > 0.0
+    # Without the weight the cost is the landing cost alone, as before.
+    plain, _ = _cycle_costs(gym.make(fvvha_gym.DEFAULT_ENV_ID), 0.4)
+    assert plain["cost_late_closing"] == 0.0 and plain["cost"] == plain["cost_landing"] == hover["cost_landing"]

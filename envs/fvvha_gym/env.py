@@ -128,10 +128,15 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Cost
 
     ``info["cost"]``, not part of the reward, follows the Safety-Gymnasium
-    convention of a per-step constraint cost: for each landing on the seat
-    in the step, the landing speed's excess over ``landing_speed_limit``
-    (default 0.3 m/s, a soft landing for a valve train) in m/s, else 0. A
-    constrained agent keeps its expected sum below a budget.
+    convention of a per-step constraint cost, >= 0: the sum of its parts,
+    each also in ``info``. ``cost_landing``: for each landing on the seat in
+    the step, the landing speed's excess over ``landing_speed_limit``
+    (default 0.3 m/s, a soft landing for a valve train) in m/s, else 0.
+    ``cost_late_closing``: ``late_closing_cost_weight`` (default 0) times
+    the crank angle [deg CA] the valve spent off its seat in the step beyond
+    ``late_closing_limit_deg`` after the reference closed, so that hovering
+    above the seat to land softly costs. A constrained agent keeps its
+    expected sum below a budget.
 
     ## Starting State
 
@@ -185,7 +190,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``seat_logic`` | bool | False | BIF's and noBIF's seat logic: after the reference closed, drain chamber C until the valve is seated (armed by a touchdown or 1 ms of creep) |
     | ``tracking_normalization`` | str | ``"step"`` | ``"step"`` or ``"cycle"``: the tracking term per step, or scaled so that every engine cycle counts alike |
     | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess and a cycle fails its spec |
-    | ``late_closing_limit_deg`` | float | 10.0 | deg CA, in [0, 720]: late closing above which a cycle fails its spec (``info["cycle"]["spec_met"]``) |
+    | ``late_closing_limit_deg`` | float | 10.0 | deg CA, in [0, 720]: late closing above which a cycle fails its spec (``info["cycle"]["spec_met"]``) and the valve's time off its seat costs |
+    | ``late_closing_cost_weight`` | float | 0.0 | per deg CA, in [0, 1e6]: the weight of ``info["cost_late_closing"]`` |
     | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``landing`` [1/(m/s)^2], ``failure_penalty`` (the penalty of a numerical failure), each in [0, 1e6]; ``seating`` and ``failure`` are their old names (deprecated) |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
@@ -209,7 +215,10 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
       ``substeps=8``), the values they always had. ``info["cycle"]`` judges
       the valve event: ``bounce_mm`` and ``spec_met`` (hardest landing
       within ``landing_speed_limit``, late closing within the new option
-      ``late_closing_limit_deg``, no bounce).
+      ``late_closing_limit_deg``, no bounce). ``info["cost"]`` is the sum
+      of ``info["cost_landing"]`` (the landing cost it was) and
+      ``info["cost_late_closing"]``, 0 unless the new option
+      ``late_closing_cost_weight`` is set.
     * All versions, fvvha-gym 0.2: the arguments ``lift``, ``engine_speed``
       and ``max_lift_error`` are ``lift_mm``, ``engine_speed_rpm`` and
       ``max_lift_error_mm``, and ``simulate(controller=)`` is

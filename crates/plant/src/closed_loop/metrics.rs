@@ -187,6 +187,11 @@ impl CycleAccumulator {
         &self.cycle
     }
 
+    /// When the reference returned to 0 after opening in this cycle \[s\].
+    pub fn reference_closed_at(&self) -> Option<f64> {
+        self.reference_closed_at
+    }
+
     /// Adds the state at the end of a tick.
     #[inline]
     pub fn observe(&mut self, t: f64, lift: f64, reference: f64, command: f64, landing: Option<f64>) {

@@ -17,7 +17,7 @@ use crate::physics::plant::{
 };
 use crate::physics::sensors::{Readings, SensorConfig, Sensors};
 use crate::physics::valve::ProportionalValve;
-use crate::reference::LiftSchedule;
+use crate::reference::{deg_per_second, LiftSchedule};
 
 /// Substeps per control tick of the default integrator (RK4); chosen by the
 /// accuracy comparison in `tests/integrator_accuracy.rs` (docs/performance.md).
@@ -209,6 +209,18 @@ impl<C: Controller> ClosedLoop<C> {
     pub fn time(&self) -> f64 {
         self.tick as f64 * self.dt
     }
+    /// The crank angle since the reference of the current cycle returned to
+    /// 0 \[deg CA\]; None before it has.
+    pub fn late_closing_deg(&self) -> Option<f64> {
+        let rate = deg_per_second(self.cycle.cycle().spec.rpm);
+        self.cycle.reference_closed_at().map(|closed| (self.time() - closed) * rate)
+    }
+
+    /// The crank angle of one control tick in the current cycle \[deg CA\].
+    pub fn tick_deg(&self) -> f64 {
+        self.dt * deg_per_second(self.cycle.cycle().spec.rpm)
+    }
+
     pub fn ticks(&self) -> u64 {
         self.tick
     }

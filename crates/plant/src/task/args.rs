@@ -81,6 +81,8 @@ pub struct TaskArgs {
     pub landing_speed_limit: f64,
     /// Late closing above which a cycle fails its spec \[deg CA\].
     pub late_closing_limit_deg: f64,
+    /// Cost per deg CA off the seat beyond the late-closing limit.
+    pub late_closing_cost_weight: f64,
 }
 
 /// None reads as the default of the field's type.
@@ -235,6 +237,7 @@ impl Default for TaskArgs {
             tracking_normalization: config.tracking_normalization,
             landing_speed_limit: config.landing_speed_limit,
             late_closing_limit_deg: config.late_closing_limit_deg,
+            late_closing_cost_weight: config.late_closing_cost_weight,
         }
     }
 }
@@ -278,6 +281,7 @@ impl TaskArgs {
             tracking_normalization: self.tracking_normalization,
             landing_speed_limit: self.landing_speed_limit,
             late_closing_limit_deg: self.late_closing_limit_deg,
+            late_closing_cost_weight: self.late_closing_cost_weight,
             params: resolve_params(self.params.as_ref(), self.valve)?,
             max_lift_error_mm: self.max_lift_error_mm,
             method: self.integrator,

@@ -97,6 +97,11 @@ pub struct TaskConfig {
     /// [`DEFAULT_LATE_CLOSING_LIMIT_DEG`]); left out when it is the default.
     #[serde(skip_serializing_if = "is_default_late_closing_limit")]
     pub late_closing_limit_deg: f64,
+    /// Cost per deg CA that the valve spends off its seat beyond
+    /// `late_closing_limit_deg` after the reference closed, in [0, 1e6]
+    /// (default 0: the cost is the landing cost alone); left out when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub late_closing_cost_weight: f64,
     /// Overrides of the nominal parameters by name.
     pub params: BTreeMap<String, f64>,
     /// An episode terminates when |lift - x_1d| exceeds this \[mm\].
@@ -133,6 +138,7 @@ impl Default for TaskConfig {
             tracking_normalization: TrackingNormalization::PerStep,
             landing_speed_limit: DEFAULT_LANDING_SPEED_LIMIT,
             late_closing_limit_deg: DEFAULT_LATE_CLOSING_LIMIT_DEG,
+            late_closing_cost_weight: 0.0,
             params: BTreeMap::new(),
             max_lift_error_mm: 10.0,
             method: Method::Rk4,
@@ -195,6 +201,7 @@ impl TaskConfig {
         }
         real("landing_speed_limit", self.landing_speed_limit, [0.0, 100.0], "m/s")?;
         real("late_closing_limit_deg", self.late_closing_limit_deg, [0.0, CYCLE_DEG], "deg CA")?;
+        real("late_closing_cost_weight", self.late_closing_cost_weight, [0.0, 1e6], "per deg CA")?;
         let w = self.reward;
         for (name, value) in [
             ("reward_weights.tracking", w.tracking),
@@ -245,6 +252,10 @@ impl TaskConfig {
 
 fn is_default_landing_limit(limit: &f64) -> bool {
     *limit == DEFAULT_LANDING_SPEED_LIMIT
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }
 
 fn is_default_late_closing_limit(limit: &f64) -> bool {

@@ -38,6 +38,7 @@ use crate::error::{Error, Result};
 use crate::physics::params::Params;
 use crate::physics::rng::Rng;
 use crate::physics::sensors::Readings;
+use crate::reference::crossings::OFF_SEAT_LIFT;
 use observation::MM;
 
 /// A step between its ticks: see [`Task::step_recorded`] and [`batch`].
@@ -259,6 +260,8 @@ impl Task {
             landing: 0.0,
             failure_penalty: 0.0,
             cost: 0.0,
+            cost_landing: 0.0,
+            cost_late_closing: 0.0,
             terminated: None,
             truncated: false,
             completed_cycle: None,
@@ -303,7 +306,17 @@ impl Task {
         step.squared_error_mm += (error / MM) * (error / MM);
         if let Some(v) = report.landing {
             outcome.landing -= w.landing * v * v;
-            outcome.cost += reward::landing_cost(v, self.config.landing_speed_limit);
+            outcome.cost_landing += reward::landing_cost(v, self.config.landing_speed_limit);
+        }
+        if self.config.late_closing_cost_weight > 0.0 && report.state.lift > OFF_SEAT_LIFT {
+            if let Some(late_deg) = self.sim.late_closing_deg() {
+                outcome.cost_late_closing += self.config.late_closing_cost_weight
+                    * reward::late_closing_excess_deg(
+                        late_deg,
+                        self.sim.tick_deg(),
+                        self.config.late_closing_limit_deg,
+                    );
+            }
         }
         self.readings = report.readings;
         self.baseline_command = report.baseline_command;
@@ -326,6 +339,7 @@ impl Task {
         outcome.tracking =
             reward::tracking(&w, self.config.tracking_normalization, squared_error_mm, ticks, cycle_period);
         outcome.reward = outcome.tracking + outcome.effort + outcome.landing;
+        outcome.cost = outcome.cost_landing + outcome.cost_late_closing;
         let failed = matches!(outcome.terminated, Some(Termination::NumericalFailure(_)));
         if let Some(message) = reward::settle_failure(&mut outcome, &w, failed, self.sim.ticks()) {
             outcome.terminated.get_or_insert(Termination::NumericalFailure(message));

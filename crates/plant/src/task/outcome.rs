@@ -13,9 +13,16 @@ pub struct StepOutcome {
     pub landing: f64,
     /// Minus the failure weight on a step that ends in a numerical failure, else 0.
     pub failure_penalty: f64,
-    /// The landing cost (not part of the reward): the sum over the step's
-    /// landings of their speed's excess over `landing_speed_limit` \[m/s\].
+    /// The constraint cost (not part of the reward), >= 0: the sum of
+    /// `cost_landing` and `cost_late_closing`.
     pub cost: f64,
+    /// The sum over the step's landings of their speed's excess over
+    /// `landing_speed_limit` \[m/s\].
+    pub cost_landing: f64,
+    /// `late_closing_cost_weight` times the crank angle the valve spent off
+    /// its seat in the step beyond `late_closing_limit_deg` after the
+    /// reference closed \[deg CA\].
+    pub cost_late_closing: f64,
     pub terminated: Option<Termination>,
     pub truncated: bool,
     /// The engine cycle that completed during the step, if any.
@@ -30,14 +37,26 @@ pub struct StepOutcome {
 
 impl StepOutcome {
     /// The names of [`Self::values`], in its order: the reward, its terms,
-    /// the landing cost, then the true lift and reference \[m\], the applied
+    /// the cost and its parts, then the true lift and reference \[m\], the applied
     /// command and the true spool position \[valve units\]. The binding's
     /// value rows and `info` keys are these.
-    pub const VALUE_NAMES: [&'static str; 10] =
-        ["reward", "tracking", "effort", "landing", "failure_penalty", "cost", "lift", "reference", "command", "spool"];
+    pub const VALUE_NAMES: [&'static str; 12] = [
+        "reward",
+        "tracking",
+        "effort",
+        "landing",
+        "failure_penalty",
+        "cost",
+        "cost_landing",
+        "cost_late_closing",
+        "lift",
+        "reference",
+        "command",
+        "spool",
+    ];
 
     /// The step's values, in the order of [`Self::VALUE_NAMES`].
-    pub fn values(&self) -> [f64; 10] {
+    pub fn values(&self) -> [f64; 12] {
         [
             self.reward,
             self.tracking,
@@ -45,6 +64,8 @@ impl StepOutcome {
             self.landing,
             self.failure_penalty,
             self.cost,
+            self.cost_landing,
+            self.cost_late_closing,
             self.lift,
             self.reference,
             self.command,

@@ -87,6 +87,13 @@ pub(super) fn landing_cost(speed: f64, limit: f64) -> f64 {
     (speed.abs() - limit).max(0.0)
 }
 
+/// The part of a tick of `tick_deg` off the seat, ending `late_deg` after the
+/// reference closed, that lies beyond `limit_deg` \[deg CA\]: summed over the
+/// ticks of a valve that stays off its seat, its late closing's excess.
+pub(super) fn late_closing_excess_deg(late_deg: f64, tick_deg: f64, limit_deg: f64) -> f64 {
+    (late_deg - limit_deg).clamp(0.0, tick_deg)
+}
+
 /// The largest magnitude of a reward term that measures a physical state:
 /// a landing at 1e12 m/s at the largest seating weight. Far below f32's
 /// range, so a reward of a few such terms stays finite in float32.
@@ -133,6 +140,8 @@ mod tests {
             landing,
             failure_penalty: 0.0,
             cost: 0.0,
+            cost_landing: 0.0,
+            cost_late_closing: 0.0,
             terminated: None,
             truncated: false,
             completed_cycle: None,

@@ -259,6 +259,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         },
         tracking_normalization: r.pick(&[TrackingNormalization::PerStep, TrackingNormalization::PerCycle]),
         landing_speed_limit: if arbitrary && r.u8() == 0 { -number(r, 0.0, 1.0) } else { number(r, 0.0, 2.0) },
+        late_closing_cost_weight: if r.bit() { 0.0 } else { r.number(0.0, 10.0) },
         late_closing_limit_deg: if arbitrary && r.u8() == 0 {
             720.0 + number(r, 0.0, 1e3)
         } else {
