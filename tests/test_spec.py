@@ -120,3 +120,34 @@ def test_the_cost_is_its_parts_and_its_late_closing_part_is_the_excess() -> None
     # Without the weight the cost is the landing cost alone, as before.
     plain, _ = _cycle_costs(gym.make(fvvha_gym.DEFAULT_ENV_ID), 0.4)
     assert plain["cost_late_closing"] == 0.0 and plain["cost"] == plain["cost_landing"] == hover["cost_landing"]
+
+
+def _cycle_return(env: gym.Env, hover: float) -> tuple[float, float, dict[str, Any]]:
+    """The first cycle's return and closing-term sum, run as `_cycle_costs` runs it."""
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, np.float32)
+    peaked, total, closing = False, 0.0, 0.0
+    while True:
+        _, reward, _, _, info = env.step(action)
+        total += float(reward)
+        closing += info["closing"]
+        peaked |= info["reference"] > 0.011
+        if peaked and info["reference"] < 0.5e-3:
+            action[:] = hover
+        if "cycle" in info:
+            return total, closing, info["cycle"]
+
+
+def test_the_closing_term_makes_a_hover_cost_more_than_bif_s_landing() -> None:
+    weight = 0.01  # per ms off the seat after the reference closed
+    env = gym.make(fvvha_gym.DEFAULT_ENV_ID, reward_weights={"closing": weight})
+    hover, hover_closing, cycle = _cycle_return(env, 0.4)
+    # Off its seat from the reference's return to 0 to the cycle's end, to a step (0.2 ms).
+    assert hover_closing == pytest.approx(-weight * cycle["late_closing_ms"], abs=weight * 0.2)
+    bif, bif_closing, bif_cycle = _cycle_return(env, 0.0)
+    assert bif_cycle["seating_velocity"] > 0.4 and cycle["seating_velocity"] < bif_cycle["seating_velocity"]
+    assert hover < bif and bif_closing < 0.0
+    # Without the weight the hover's soft landing pays: the term is what made the difference.
+    plain = gym.make(fvvha_gym.DEFAULT_ENV_ID)
+    plain_hover, zero, _ = _cycle_return(plain, 0.4)
+    assert zero == 0.0 and plain_hover == pytest.approx(hover - hover_closing)

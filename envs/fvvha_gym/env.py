@@ -109,13 +109,15 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``reward = tracking + effort + landing + failure_penalty``, each term in
-    ``info``: ``tracking = -w_tracking * mean over the step's ticks of (lift -
-    x_1d)^2`` in mm^2 against the *true* lift and reference; ``effort =
-    -w_effort * a_residual^2``; ``landing = -w_landing * v^2`` for each
-    landing on the seat at speed v [m/s]; ``failure_penalty = -w_failure_penalty`` on
-    the step that ends in a numerical failure (a term that overflowed is 0
-    there), else 0. Default weights 1, 0.01, 1 and
+    ``reward = tracking + effort + landing + closing + failure_penalty``,
+    each term in ``info``: ``tracking = -w_tracking * mean over the step's
+    ticks of (lift - x_1d)^2`` in mm^2 against the *true* lift and reference;
+    ``effort = -w_effort * a_residual^2``; ``landing = -w_landing * v^2`` for
+    each landing on the seat at speed v [m/s]; ``closing = -w_closing *``
+    the step's ms with the valve off its seat (lift above 20 um) after the
+    reference returned to 0; ``failure_penalty = -w_failure_penalty`` on the
+    step that ends in a numerical failure (a term that overflowed is 0
+    there), else 0. Default weights 1, 0.01, 1, 0 and
     ``DEFAULT_FAILURE_PENALTY`` (1000); every reward and term is finite in
     float32.
 
@@ -192,7 +194,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess and a cycle fails its spec |
     | ``late_closing_limit_deg`` | float | 10.0 | deg CA, in [0, 720]: late closing above which a cycle fails its spec (``info["cycle"]["spec_met"]``) and the valve's time off its seat costs |
     | ``late_closing_cost_weight`` | float | 0.0 | per deg CA, in [0, 1e6]: the weight of ``info["cost_late_closing"]`` |
-    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``landing`` [1/(m/s)^2], ``failure_penalty`` (the penalty of a numerical failure), each in [0, 1e6]; ``seating`` and ``failure`` are their old names (deprecated) |
+    | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``landing`` [1/(m/s)^2], ``closing`` [1/ms], ``failure_penalty`` (the penalty of a numerical failure), each in [0, 1e6]; ``seating`` and ``failure`` are their old names (deprecated) |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
     | ``integrator`` | str | ``"rk4"`` | ``"rk4"``, ``"etdrk4"`` (stiffer randomized plants), ``"ros2"`` (the Rosenbrock-W method: stable on the ports at any step, the seat contact located; as accurate at ``substeps=2`` as RK4 at 8, in about half the time), ``"heun"``, ``"euler"`` |
@@ -218,7 +220,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
       ``late_closing_limit_deg``, no bounce). ``info["cost"]`` is the sum
       of ``info["cost_landing"]`` (the landing cost it was) and
       ``info["cost_late_closing"]``, 0 unless the new option
-      ``late_closing_cost_weight`` is set.
+      ``late_closing_cost_weight`` is set. The reward has a ``closing`` term
+      (``info["closing"]``), 0 unless ``reward_weights={"closing": ...}``.
     * All versions, fvvha-gym 0.2: the arguments ``lift``, ``engine_speed``
       and ``max_lift_error`` are ``lift_mm``, ``engine_speed_rpm`` and
       ``max_lift_error_mm``, and ``simulate(controller=)`` is

@@ -207,6 +207,7 @@ impl TaskConfig {
             ("reward_weights.tracking", w.tracking),
             ("reward_weights.effort", w.effort),
             ("reward_weights.landing", w.landing),
+            ("reward_weights.closing", w.closing),
             ("reward_weights.failure_penalty", w.failure_penalty),
         ] {
             real(name, value, [0.0, 1e6], "")?;

@@ -48,6 +48,8 @@ struct StepInProgress {
     residual: f64,
     squared_error_mm: f64,
     ticks: u32,
+    /// Ticks with the valve off its seat after the reference closed.
+    off_seat_ticks: u32,
     /// The period of the cycle the step started in \[s\].
     cycle_period: f64,
     /// No more ticks: the decimation reached, a failure or the lift bound.
@@ -258,6 +260,7 @@ impl Task {
             tracking: 0.0,
             effort: -w.effort * residual_action * residual_action,
             landing: 0.0,
+            closing: -0.0,
             failure_penalty: 0.0,
             cost: 0.0,
             cost_landing: 0.0,
@@ -275,6 +278,7 @@ impl Task {
             residual: residual_action * self.config.residual_scale,
             squared_error_mm: 0.0,
             ticks: 0,
+            off_seat_ticks: 0,
             cycle_period: self.sim.schedule().cycle_at(self.sim.time()).spec.period(),
             done: self.config.decimation == 0,
         })
@@ -308,14 +312,12 @@ impl Task {
             outcome.landing -= w.landing * v * v;
             outcome.cost_landing += reward::landing_cost(v, self.config.landing_speed_limit);
         }
-        if self.config.late_closing_cost_weight > 0.0 && report.state.lift > OFF_SEAT_LIFT {
+        if report.state.lift > OFF_SEAT_LIFT {
             if let Some(late_deg) = self.sim.late_closing_deg() {
-                outcome.cost_late_closing += self.config.late_closing_cost_weight
-                    * reward::late_closing_excess_deg(
-                        late_deg,
-                        self.sim.tick_deg(),
-                        self.config.late_closing_limit_deg,
-                    );
+                step.off_seat_ticks += 1;
+                let excess =
+                    reward::late_closing_excess_deg(late_deg, self.sim.tick_deg(), self.config.late_closing_limit_deg);
+                outcome.cost_late_closing += self.config.late_closing_cost_weight * excess;
             }
         }
         self.readings = report.readings;
@@ -334,11 +336,12 @@ impl Task {
 
     /// The step's end: its reward, termination, truncation and observation.
     fn finish_step(&mut self, step: StepInProgress) -> StepOutcome {
-        let StepInProgress { mut outcome, squared_error_mm, ticks, cycle_period, .. } = step;
+        let StepInProgress { mut outcome, squared_error_mm, ticks, off_seat_ticks, cycle_period, .. } = step;
         let w = self.config.reward;
         outcome.tracking =
             reward::tracking(&w, self.config.tracking_normalization, squared_error_mm, ticks, cycle_period);
-        outcome.reward = outcome.tracking + outcome.effort + outcome.landing;
+        outcome.closing = reward::closing(&w, f64::from(off_seat_ticks) * self.sim.params().control_period());
+        outcome.reward = outcome.tracking + outcome.effort + outcome.landing + outcome.closing;
         outcome.cost = outcome.cost_landing + outcome.cost_late_closing;
         let failed = matches!(outcome.terminated, Some(Termination::NumericalFailure(_)));
         if let Some(message) = reward::settle_failure(&mut outcome, &w, failed, self.sim.ticks()) {

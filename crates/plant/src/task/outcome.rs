@@ -11,6 +11,8 @@ pub struct StepOutcome {
     pub tracking: f64,
     pub effort: f64,
     pub landing: f64,
+    /// Minus the closing weight per ms off the seat after the reference closed.
+    pub closing: f64,
     /// Minus the failure weight on a step that ends in a numerical failure, else 0.
     pub failure_penalty: f64,
     /// The constraint cost (not part of the reward), >= 0: the sum of
@@ -40,11 +42,12 @@ impl StepOutcome {
     /// the cost and its parts, then the true lift and reference \[m\], the applied
     /// command and the true spool position \[valve units\]. The binding's
     /// value rows and `info` keys are these.
-    pub const VALUE_NAMES: [&'static str; 12] = [
+    pub const VALUE_NAMES: [&'static str; 13] = [
         "reward",
         "tracking",
         "effort",
         "landing",
+        "closing",
         "failure_penalty",
         "cost",
         "cost_landing",
@@ -56,12 +59,13 @@ impl StepOutcome {
     ];
 
     /// The step's values, in the order of [`Self::VALUE_NAMES`].
-    pub fn values(&self) -> [f64; 12] {
+    pub fn values(&self) -> [f64; 13] {
         [
             self.reward,
             self.tracking,
             self.effort,
             self.landing,
+            self.closing,
             self.failure_penalty,
             self.cost,
             self.cost_landing,

@@ -18,6 +18,9 @@ pub struct RewardWeights {
     /// Per (m/s)^2 of landing speed on the seat.
     #[serde(alias = "seating")]
     pub landing: f64,
+    /// Per ms that the valve spends off its seat (lift above 20 um) after the
+    /// reference returned to 0 (default 0: no closing term).
+    pub closing: f64,
     /// The penalty of a step that ends the episode in a numerical failure
     /// (default [`DEFAULT_FAILURE_PENALTY`]).
     #[serde(alias = "failure")]
@@ -32,7 +35,7 @@ pub const DEFAULT_FAILURE_PENALTY: f64 = 1_000.0;
 
 impl Default for RewardWeights {
     fn default() -> Self {
-        Self { tracking: 1.0, effort: 0.01, landing: 1.0, failure_penalty: DEFAULT_FAILURE_PENALTY }
+        Self { tracking: 1.0, effort: 0.01, landing: 1.0, closing: 0.0, failure_penalty: DEFAULT_FAILURE_PENALTY }
     }
 }
 
@@ -81,6 +84,13 @@ pub(super) fn tracking(
     -weights.tracking * scale * squared_error_mm / f64::from(ticks.max(1))
 }
 
+/// The closing term of a step whose valve spent `off_seat_s` off its seat
+/// after the reference closed: minus the weight per ms (-0.0 at weight 0, so
+/// that the reward's sum is bit for bit that of the terms before it).
+pub(super) fn closing(weights: &RewardWeights, off_seat_s: f64) -> f64 {
+    -weights.closing * off_seat_s * 1e3
+}
+
 /// The landing cost of one landing at `speed` \[m/s\]: its excess over
 /// `limit`, 0 at or below it \[m/s\].
 pub(super) fn landing_cost(speed: f64, limit: f64) -> f64 {
@@ -112,19 +122,19 @@ pub(super) fn settle_failure(
     tick: u64,
 ) -> Option<String> {
     let physical = |term: f64| term.abs() <= TERM_LIMIT;
-    let terms = [outcome.tracking, outcome.effort, outcome.landing];
+    let terms = [outcome.tracking, outcome.effort, outcome.landing, outcome.closing];
     let overflow = !terms.iter().all(|&t| physical(t));
     if !failed && !overflow {
         return None;
     }
     let message = overflow.then(|| format!("non-finite reward {} at tick {tick}", terms.iter().sum::<f64>()));
-    for term in [&mut outcome.tracking, &mut outcome.effort, &mut outcome.landing] {
+    for term in [&mut outcome.tracking, &mut outcome.effort, &mut outcome.landing, &mut outcome.closing] {
         if !physical(*term) {
             *term = 0.0;
         }
     }
     outcome.failure_penalty = -weights.failure_penalty;
-    outcome.reward = outcome.tracking + outcome.effort + outcome.landing + outcome.failure_penalty;
+    outcome.reward = outcome.tracking + outcome.effort + outcome.landing + outcome.closing + outcome.failure_penalty;
     message
 }
 
@@ -138,6 +148,7 @@ mod tests {
             tracking,
             effort,
             landing,
+            closing: -0.0,
             failure_penalty: 0.0,
             cost: 0.0,
             cost_landing: 0.0,

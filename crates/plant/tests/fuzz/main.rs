@@ -252,6 +252,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
                 tracking: number(r, 0.0, 1e6),
                 effort: number(r, 0.0, 1e6),
                 landing: number(r, 0.0, 1e6),
+                closing: number(r, 0.0, 1e6),
                 failure_penalty: number(r, 0.0, 1e6),
             }
         } else {
