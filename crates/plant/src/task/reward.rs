@@ -1,6 +1,6 @@
-//! The reward: weighted tracking, effort and seating terms (all <= 0), and
-//! the finite penalty of a step that ends in a numerical failure; beside it,
-//! the landing cost of a constrained formulation.
+//! The reward: weighted tracking, effort, landing and closing terms (all
+//! <= 0), and the finite penalty of a step that ends in a numerical failure;
+//! beside it, the landing and late-closing cost of a constrained formulation.
 
 use serde::{Deserialize, Serialize};
 
@@ -105,14 +105,15 @@ pub(super) fn late_closing_excess_deg(late_deg: f64, tick_deg: f64, limit_deg: f
 }
 
 /// The largest magnitude of a reward term that measures a physical state:
-/// a landing at 1e12 m/s at the largest seating weight. Far below f32's
+/// a landing at 1e12 m/s at the largest landing weight. Far below f32's
 /// range, so a reward of a few such terms stays finite in float32.
 pub const TERM_LIMIT: f64 = 1e30;
 
 /// Settles the reward of a step that ends in a numerical failure (`failed`,
 /// or a term beyond [`TERM_LIMIT`]: finite states can still square to an
 /// overflow, such as a landing at 1e160 m/s). The terms beyond the limit
-/// measured no physical state and become 0, the failure term is minus the
+/// measured no physical state and become 0 (so do the cost's parts beyond
+/// it, and the cost is their sum), the failure term is minus the
 /// failure weight, and the reward is the sum of the terms. A step whose
 /// terms overflowed returns the message of the failure that ends its episode.
 pub(super) fn settle_failure(
@@ -128,11 +129,20 @@ pub(super) fn settle_failure(
         return None;
     }
     let message = overflow.then(|| format!("non-finite reward {} at tick {tick}", terms.iter().sum::<f64>()));
-    for term in [&mut outcome.tracking, &mut outcome.effort, &mut outcome.landing, &mut outcome.closing] {
+    let measured = [
+        &mut outcome.tracking,
+        &mut outcome.effort,
+        &mut outcome.landing,
+        &mut outcome.closing,
+        &mut outcome.cost_landing,
+        &mut outcome.cost_late_closing,
+    ];
+    for term in measured {
         if !physical(*term) {
             *term = 0.0;
         }
     }
+    outcome.cost = outcome.cost_landing + outcome.cost_late_closing;
     outcome.failure_penalty = -weights.failure_penalty;
     outcome.reward = outcome.tracking + outcome.effort + outcome.landing + outcome.closing + outcome.failure_penalty;
     message

@@ -312,8 +312,17 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
             }
         };
         Tally::add(&TALLY.task_steps, 1);
-        let terms =
-            [outcome.reward, outcome.tracking, outcome.effort, outcome.landing, outcome.failure_penalty, outcome.cost];
+        let terms = [
+            outcome.reward,
+            outcome.tracking,
+            outcome.effort,
+            outcome.landing,
+            outcome.closing,
+            outcome.failure_penalty,
+            outcome.cost,
+            outcome.cost_landing,
+            outcome.cost_late_closing,
+        ];
         check!(terms.iter().all(|&t| (t as f32).is_finite()), "a reward or term non-finite in f32: {outcome:?}");
         check!(outcome.cost >= 0.0, "a negative landing cost: {outcome:?}");
         check!(
