@@ -151,3 +151,10 @@ def test_the_closing_term_makes_a_hover_cost_more_than_bif_s_landing() -> None:
     plain = gym.make(fvvha_gym.DEFAULT_ENV_ID)
     plain_hover, zero, _ = _cycle_return(plain, 0.4)
     assert zero == 0.0 and plain_hover == pytest.approx(hover - hover_closing)
+
+
+def test_the_agents_spec_table_is_what_the_script_computes() -> None:
+    from agents import spec_table
+
+    page = (ROOT / "docs" / "agents-results.md").read_text()
+    assert spec_table.table([0, 1, 2], [1]) in page
