@@ -57,7 +57,7 @@ struct Outputs {
 }
 
 /// The rows of `outputs["values"]`: the step's values by name.
-pub(crate) const VALUE_ROWS: [&str; 13] = StepOutcome::VALUE_NAMES;
+pub(crate) const VALUE_ROWS: [&str; StepOutcome::VALUE_NAMES.len()] = StepOutcome::VALUE_NAMES;
 /// The rows of `outputs["flags"]`, in the order of [`StepFlags::row`]:
 /// `stepped` is false for a task that the step reset (NEXT_STEP) or left
 /// alone (its episode ended, no autoreset).
