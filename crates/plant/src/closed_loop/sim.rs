@@ -212,8 +212,8 @@ impl<C: Controller> ClosedLoop<C> {
     /// The crank angle since the reference of the current cycle returned to
     /// 0 \[deg CA\]; None before it has.
     pub fn late_closing_deg(&self) -> Option<f64> {
-        let rate = deg_per_second(self.cycle.cycle().spec.rpm);
-        self.cycle.reference_closed_at().map(|closed| (self.time() - closed) * rate)
+        let rpm = self.cycle.cycle().spec.rpm;
+        self.cycle.reference_closed_at().map(|closed| (self.time() - closed) * deg_per_second(rpm))
     }
 
     /// The crank angle of one control tick in the current cycle \[deg CA\].
