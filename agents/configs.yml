@@ -68,6 +68,28 @@ residual-scale2:
   env_kwargs: {<<: *training_v2, residual_scale: 2.0}
   constraint: *landing
 
+# The -v3 benchmark's check (docs/agents-results.md): the residual
+# configuration's settings on the -v3 reward, observation and cost, with a
+# budget that BIF itself meets and a bounded multiplier. BIF's cost on this
+# training distribution is 1.00 per cycle (1 024 cycles of 512 episodes,
+# nominal_share 0.3; tests/test_v3.py measures 256 of them again), almost all
+# of it late closing; the budget is that. The multiplier stops at 100: the cost (about 1 a cycle)
+# then weighs as much as BIF's tracking term (about 100 a cycle).
+_spec_constraint: &spec_constraint
+  budget: 1.0
+  learning_rate: 20.0
+  update_every: 10000
+  multiplier: 0.0
+  max_multiplier: 100.0
+
+residual-v3:
+  <<: *sac_v2
+  timesteps: 150000
+  description: valve-command residual on BIF (-v3), the benchmark's check run
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3}
+  constraint: *spec_constraint
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1

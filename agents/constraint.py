@@ -1,17 +1,18 @@
-"""Landings as a constraint: a Lagrange multiplier on the environments'
-landing cost, adapted during training on top of stable-baselines3.
+"""The valve-event spec as a constraint: a Lagrange multiplier on the
+environments' cost, adapted during training on top of stable-baselines3.
 
 The environments put a per-step constraint cost in ``info["cost"]``
 (Safety-Gymnasium's convention): the landing speed's excess over
-``landing_speed_limit`` (0.3 m/s by default), in m/s. The constrained problem
-is
+``landing_speed_limit`` (0.3 m/s by default), in m/s, plus on ``-v3`` the
+late closing's excess over ``late_closing_limit_deg`` times
+``late_closing_cost_weight``. The constrained problem is
 
     maximize E[return]  subject to  E[cost per engine cycle] <= budget,
 
 and its Lagrangian relaxation trains on ``reward - multiplier * cost`` while
 the multiplier follows the constraint's violation by gradient ascent:
 
-    multiplier <- max(0, multiplier + learning_rate * (cost per cycle - budget))
+    multiplier <- min(max_multiplier, max(0, multiplier + learning_rate * (cost per cycle - budget)))
 
 every ``update_every`` environment steps, with the cost per cycle measured
 over those steps. :class:`CostPenalty` applies the multiplier to the rewards
@@ -19,6 +20,13 @@ the algorithm sees (inside ``VecNormalize``, outside ``VecMonitor``, so the
 recorded episode returns stay the environment's own); :class:`AdaptMultiplier`
 updates it. Off-policy transitions keep the penalty they were collected with:
 the multiplier acts with the lag of the replay buffer.
+
+The budget must be one the baseline can meet, and the multiplier bounded: a
+landing-only cost with a budget below BIF's own (0.1 m/s per cycle against
+BIF's 0.15 at 12 mm) drove the multiplier without bound, until never landing
+(hovering above the seat for the rest of the cycle) was the cheapest policy.
+With late closing in the cost a hover costs more, not less, and
+``max_multiplier`` caps the cost's weight.
 """
 
 from __future__ import annotations
@@ -38,10 +46,10 @@ from .errors import AgentError
 
 @dataclass
 class Constraint:
-    """The landing constraint of a configuration (``constraint`` in
+    """The constraint of a configuration (``constraint`` in
     ``agents/configs.yml``) and the multiplier's state."""
 
-    #: Allowed mean landing cost per engine cycle [m/s of excess over the limit].
+    #: Allowed mean cost per engine cycle (the landing part in m/s of excess over the limit).
     budget: float = 0.05
     #: Step size of the multiplier's ascent [reward per (m/s) per (m/s over budget)].
     learning_rate: float = 500.0
@@ -50,6 +58,8 @@ class Constraint:
     #: The multiplier's value [reward per m/s of landing cost]: the initial
     #: one, then the last one saved (what a resumed run continues from).
     multiplier: float = 0.0
+    #: The largest multiplier (None: unbounded, as the ``-v2`` agents trained).
+    max_multiplier: float | None = None
 
     @classmethod
     def from_mapping(cls, table: Any, source: str) -> Constraint:
@@ -67,6 +77,9 @@ class Constraint:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise AgentError(f"{source}: constraint.{name} must be a finite number >= 0, got {value!r}")
+        bound = self.max_multiplier
+        if bound is not None and (isinstance(bound, bool) or not isinstance(bound, (int, float)) or not math.isfinite(bound) or bound < 0):
+            raise AgentError(f"{source}: constraint.max_multiplier must be None or a finite number >= 0, got {bound!r}")
         if isinstance(self.update_every, bool) or not isinstance(self.update_every, int) or self.update_every < 1:
             raise AgentError(f"{source}: constraint.update_every must be a positive integer, got {self.update_every!r}")
 
@@ -115,6 +128,8 @@ class AdaptMultiplier(BaseCallback):
             per_cycle = self.cost / self.cycles
             c = self.constraint
             c.multiplier = max(0.0, c.multiplier + c.learning_rate * (per_cycle - c.budget))
+            if c.max_multiplier is not None:
+                c.multiplier = min(c.multiplier, c.max_multiplier)
             self.penalty.multiplier = self.recorded["multiplier"] = c.multiplier
             self.logger.record("constraint/cost_per_cycle", per_cycle)
             self.logger.record("constraint/multiplier", c.multiplier)

@@ -78,7 +78,7 @@ def sensors_of(env_id: str) -> Any:
 def held_out_randomization(env_id: str) -> dict[str, tuple[float, float]]:
     """Held-out true-plant factor ranges: the training ranges of the id's
     version widened 1.5x about 1."""
-    training = RANDOMIZATION_V0 if env_id.endswith("-v0") else RANDOMIZATION_V2 if env_id.endswith("-v2") else DEFAULT_RANDOMIZATION
+    training = RANDOMIZATION_V0 if env_id.endswith("-v0") else DEFAULT_RANDOMIZATION if env_id.endswith("-v1") else RANDOMIZATION_V2
     return {name: (1.0 - 1.5 * (1.0 - low), 1.0 + 1.5 * (high - 1.0)) for name, (low, high) in training.items()}
 #: Engine cycles of a steady or random episode; the first one settles the
 #: delay measurement (eqs. 18-20) and is not scored.
@@ -189,6 +189,13 @@ class EpisodeResult:
     valve_effort: float
     failed: bool
     termination: str | None
+    #: The valve-event spec over the scored cycles: the worst late closing
+    #: [ms, deg CA] and bounce [mm] (NaN where no cycle measured them), and
+    #: the share of cycles that met the spec.
+    late_closing_ms: float = float("nan")
+    late_closing_deg: float = float("nan")
+    bounce_mm: float = float("nan")
+    spec_met_share: float = float("nan")
 
 
 def score(cycles: list[dict[str, float | None]], failed: bool, termination: str | None) -> EpisodeResult:
@@ -203,6 +210,7 @@ def score(cycles: list[dict[str, float | None]], failed: bool, termination: str 
     weights = 120.0 / column("rpm")
     weights /= weights.sum()
     delays = column("delay_deg")
+    worst = lambda key: float(np.nanmax(column(key))) if np.isfinite(column(key)).any() else float("nan")  # noqa: E731
     return EpisodeResult(
         max_abs_error_mm=float(column("max_abs_error").max() * 1e3),
         rms_error_mm=float(np.sqrt(weights @ column("rms_error") ** 2) * 1e3),
@@ -211,6 +219,10 @@ def score(cycles: list[dict[str, float | None]], failed: bool, termination: str 
         valve_effort=float(np.sqrt(weights @ column("command_rms") ** 2)),
         failed=failed,
         termination=termination,
+        late_closing_ms=worst("late_closing_ms"),
+        late_closing_deg=worst("late_closing_deg"),
+        bounce_mm=worst("bounce_mm"),
+        spec_met_share=float(np.mean([bool(c["spec_met"]) for c in scored])),
     )
 
 

@@ -1,6 +1,6 @@
 """Trains a stable-baselines3 agent on an fvvha_gym environment.
 
-    python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v2 \\
+    python -m agents.train --algo sac --env fvvha_gym/ValveLiftRandomized-v3 \\
         --env-kwargs nominal_share=0.3 --timesteps 400000 --n-envs 8 --seed 0 --output runs/sac-residual
     python -m agents.train --config residual --seed 0 --output runs/residual
 

@@ -62,7 +62,7 @@ def test_a_core_default_is_what_gymnasium_make_gets() -> None:
     config = gym.make(fvvha_gym.DEFAULT_ENV_ID).unwrapped._config
     assert config == _core.task_config(registered)
     untouched = [name for name in DEFAULTS if name not in registered]
-    assert {"decimation", "gain_range", "landing_speed_limit", "max_lift_error_mm", "reward_weights", "tracking_normalization"} <= set(untouched)
+    assert {"decimation", "gain_range", "landing_speed_limit", "late_closing_limit_deg", "max_lift_error_mm"} <= set(untouched)
     resolved = {"reward_weights": "reward", "integrator": "method"}
     for name in untouched:
         # params and scenario resolve to their full forms (every parameter, the steady cycle).

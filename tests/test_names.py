@@ -50,11 +50,11 @@ def test_an_old_name_warns_at_the_caller_and_gives_the_new_names_configuration(o
 
 def test_gymnasium_make_and_episode_steps_warn_at_the_caller_too() -> None:
     with pytest.warns(DeprecationWarning, match="engine_speed_rpm") as caught:
-        env = gym.make("fvvha_gym/ValveLift-v2", engine_speed=600.0)
+        env = gym.make("fvvha_gym/ValveLift-v3", engine_speed=600.0)
     assert [w.filename for w in caught] == [__file__]
-    assert env.unwrapped._config == gym.make("fvvha_gym/ValveLift-v2", engine_speed_rpm=600.0).unwrapped._config
+    assert env.unwrapped._config == gym.make("fvvha_gym/ValveLift-v3", engine_speed_rpm=600.0).unwrapped._config
     with pytest.warns(DeprecationWarning, match="lift_mm") as caught:
-        vec = gym.make_vec("fvvha_gym/ValveLift-v2", num_envs=2, lift=8.0)
+        vec = gym.make_vec("fvvha_gym/ValveLift-v3", num_envs=2, lift=8.0)
     assert {w.filename for w in caught} == {__file__}
     vec.close()
     with pytest.warns(DeprecationWarning, match="engine_speed_rpm") as caught:
@@ -80,7 +80,7 @@ def test_simulate_controller_is_baseline_with_a_warning() -> None:
     [
         lambda: _config.build_config(lift=10.0, lift_mm=10.0),
         lambda: fvvha_gym.ValveLiftEnv(max_lift_error=3.0, max_lift_error_mm=3.0),
-        lambda: gym.make("fvvha_gym/ValveLift-v2", engine_speed=600.0, engine_speed_rpm=600.0),
+        lambda: gym.make("fvvha_gym/ValveLift-v3", engine_speed=600.0, engine_speed_rpm=600.0),
         lambda: fvvha_gym.episode_steps(engine_speed=600.0, engine_speed_rpm=600.0),
         lambda: fvvha_gym.simulate("pid", controller="pid"),
         lambda: fvvha_gym.simulate(baseline="bif", controller="pid"),
@@ -96,13 +96,13 @@ def test_an_old_name_beside_its_new_one_is_refused(call: Any) -> None:
 
 def test_every_registered_id_makes_without_a_deprecation_of_ours() -> None:
     ids = sorted(fvvha_gym.VARIANTS)
-    assert len(ids) == 24 and all(set(kwargs).isdisjoint(_config.RENAMED_IN_SIMULATE) for kwargs in fvvha_gym.VARIANTS.values())
+    assert len(ids) == 32 and all(set(kwargs).isdisjoint(_config.RENAMED_IN_SIMULATE) for kwargs in fvvha_gym.VARIANTS.values())
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for env_id in ids:
             gym.make(env_id).close()
-        gym.make_vec("fvvha_gym/ValveLiftRandomized-v2", num_envs=2).close()
-        fvvha_gym.simulate(cycles=1, record_every=1000, **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v2"])
+        gym.make_vec("fvvha_gym/ValveLiftRandomized-v3", num_envs=2).close()
+        fvvha_gym.simulate(cycles=1, record_every=1000, **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v3"])
     assert deprecations(caught) == []
 
 

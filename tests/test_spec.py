@@ -16,6 +16,9 @@ import pytest
 import fvvha_gym
 
 ROOT = Path(__file__).resolve().parent.parent
+#: The options' mechanics are tested on -v2, whose reward and cost leave them
+#: at their defaults (-v3 sets them: tests/test_v3.py).
+V2 = "fvvha_gym/ValveLift-v2"
 
 
 def _first_cycle(env: gym.Env, residual_after_closing: float) -> dict[str, Any]:
@@ -107,7 +110,7 @@ def _cycle_costs(env: gym.Env, hover: float) -> tuple[dict[str, float], dict[str
 
 def test_the_cost_is_its_parts_and_its_late_closing_part_is_the_excess() -> None:
     weight = 0.03
-    env = gym.make(fvvha_gym.DEFAULT_ENV_ID, late_closing_cost_weight=weight)
+    env = gym.make(V2, late_closing_cost_weight=weight)
     hover, cycle = _cycle_costs(env, 0.4)
     assert hover["cost"] == pytest.approx(hover["cost_landing"] + hover["cost_late_closing"])
     # The hover stays off its seat until the cycle ends: its part is the
@@ -118,7 +121,7 @@ def test_the_cost_is_its_parts_and_its_late_closing_part_is_the_excess() -> None
     # Hovering to land softly costs more than BIF's hard landing and late closing together.
     assert hover["cost"] > 2 * bif["cost"] > 0.0
     # Without the weight the cost is the landing cost alone, as before.
-    plain, _ = _cycle_costs(gym.make(fvvha_gym.DEFAULT_ENV_ID), 0.4)
+    plain, _ = _cycle_costs(gym.make(V2), 0.4)
     assert plain["cost_late_closing"] == 0.0 and plain["cost"] == plain["cost_landing"] == hover["cost_landing"]
 
 
@@ -140,7 +143,7 @@ def _cycle_return(env: gym.Env, hover: float) -> tuple[float, float, dict[str, A
 
 def test_the_closing_term_makes_a_hover_cost_more_than_bif_s_landing() -> None:
     weight = 0.01  # per ms off the seat after the reference closed
-    env = gym.make(fvvha_gym.DEFAULT_ENV_ID, reward_weights={"closing": weight})
+    env = gym.make(V2, reward_weights={"closing": weight})
     hover, hover_closing, cycle = _cycle_return(env, 0.4)
     # Off its seat from the reference's return to 0 to the cycle's end, to a step (0.2 ms).
     assert hover_closing == pytest.approx(-weight * cycle["late_closing_ms"], abs=weight * 0.2)
@@ -148,7 +151,7 @@ def test_the_closing_term_makes_a_hover_cost_more_than_bif_s_landing() -> None:
     assert bif_cycle["seating_velocity"] > 0.4 and cycle["seating_velocity"] < bif_cycle["seating_velocity"]
     assert hover < bif and bif_closing < 0.0
     # Without the weight the hover's soft landing pays: the term is what made the difference.
-    plain = gym.make(fvvha_gym.DEFAULT_ENV_ID)
+    plain = gym.make(V2)
     plain_hover, zero, _ = _cycle_return(plain, 0.4)
     assert zero == 0.0 and plain_hover == pytest.approx(hover - hover_closing)
 

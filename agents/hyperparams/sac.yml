@@ -63,3 +63,14 @@ fvvha_gym/ValveLiftRandomized-v2:
 fvvha_gym/ValveLiftGainsRandomized-v2:
   <<: *sac
   env_kwargs: {gain_range: 4.0}
+
+# The -v3 ids: the same settings.
+fvvha_gym/ValveLift-v3:
+  <<: *sac
+
+fvvha_gym/ValveLiftRandomized-v3:
+  <<: *sac
+
+fvvha_gym/ValveLiftGainsRandomized-v3:
+  <<: *sac
+  env_kwargs: {gain_range: 4.0}

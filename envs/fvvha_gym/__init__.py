@@ -2,7 +2,7 @@
 actuator (FVVHA), simulated at its 50 kHz control rate in Rust.
 
 ``import fvvha_gym`` registers the ids below; ``gymnasium.make(fvvha_gym.DEFAULT_ENV_ID)``
-(``"fvvha_gym/ValveLift-v2"``, the newest version) gives the single environment and ``gymnasium.make_vec(..., num_envs=64)`` the
+(``"fvvha_gym/ValveLift-v3"``, the newest version) gives the single environment and ``gymnasium.make_vec(..., num_envs=64)`` the
 Rust-batched vector environment.
 """
 
@@ -35,7 +35,7 @@ from .vector import ValveLiftVectorEnv
 #: The package version: the workspace version of ``Cargo.toml``, compiled into the core.
 __version__: str = _core.__version__
 
-#: The variants by name: keyword arguments shared by their ``-v0``, ``-v1`` and ``-v2`` ids.
+#: The variants by name: keyword arguments shared by their ``-v0`` to ``-v3`` ids.
 _VARIANT_KWARGS: dict[str, dict[str, Any]] = {
     "ValveLift": {},
     "ValveLiftGains": {"action_mode": "gains"},
@@ -75,6 +75,34 @@ _V2 = {
 }
 
 
+#: ``-v3``: ``-v2``'s plant, sensors, estimator and integrator, judged by the
+#: valve-event spec. A cycle's tracking counts alike at every engine speed;
+#: a landing costs LANDING_WEIGHT_V3 per (m/s)^2 in the reward, every ms off
+#: the seat after the reference closed CLOSING_WEIGHT_V3, and the cost adds
+#: LATE_CLOSING_COST_WEIGHT_V3 per deg CA of late closing beyond the limit to
+#: the landing speed's excess; the observation is the extended set.
+LANDING_WEIGHT_V3 = 100.0
+#: Reward per ms off the seat after the reference closed (``-v3``): 1 per
+#: agent step (0.2 ms), so that hovering for good costs more than landing
+#: even as a discounted agent sees it. A landing at BIF's hardest speed (0.45
+#: m/s) costs 20 at once at LANDING_WEIGHT_V3; at SAC's discount (0.98 a
+#: step, a 10 ms horizon) an endless hover costs 1 / (1 - 0.98) = 50. (At 1
+#: per ms, 10, a trained agent still hovered.) BIF's own 9 ms at 12 mm cost
+#: 46 a cycle, beside its about 100 of tracking.
+CLOSING_WEIGHT_V3 = 5.0
+#: Cost per deg CA of late closing beyond the limit (``-v3``): 10 deg CA
+#: (1.4 ms at 1200 r/min) over it cost as much as 0.1 m/s over the landing
+#: limit, so that neither part of the cost hides the other.
+LATE_CLOSING_COST_WEIGHT_V3 = 0.01
+_V3 = {
+    **_V2,
+    "observation": "extended",
+    "tracking_normalization": "cycle",
+    "reward_weights": {"landing": LANDING_WEIGHT_V3, "closing": CLOSING_WEIGHT_V3},
+    "late_closing_cost_weight": LATE_CLOSING_COST_WEIGHT_V3,
+}
+
+
 def _v0(kwargs: dict[str, Any]) -> dict[str, Any]:
     randomize = {"randomize": RANDOMIZATION_V0} if "randomize" in kwargs else {}
     return {**kwargs, **randomize, **_V0}
@@ -91,14 +119,19 @@ def _v2(kwargs: dict[str, Any]) -> dict[str, Any]:
     return {**kwargs, **residual, **randomize, **_V2}
 
 
+def _v3(kwargs: dict[str, Any]) -> dict[str, Any]:
+    return {**_v2(kwargs), **_V3}
+
+
 #: The default id of every tool of the package and of ``agents/``: the newest version's.
-DEFAULT_ENV_ID = "fvvha_gym/ValveLift-v2"
+DEFAULT_ENV_ID = "fvvha_gym/ValveLift-v3"
 
 #: Registered ids and their keyword arguments.
 VARIANTS: dict[str, dict[str, Any]] = {
     **{f"fvvha_gym/{name}-v0": _v0(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
     **{f"fvvha_gym/{name}-v1": _v1(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
     **{f"fvvha_gym/{name}-v2": _v2(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
+    **{f"fvvha_gym/{name}-v3": _v3(kwargs) for name, kwargs in _VARIANT_KWARGS.items()},
 }
 
 for _id, _kwargs in VARIANTS.items():
@@ -239,6 +272,9 @@ __all__ = [
     "RANDOMIZATION_V0",
     "RANDOMIZATION_V2",
     "RESIDUAL_SCALE_V2",
+    "LANDING_WEIGHT_V3",
+    "CLOSING_WEIGHT_V3",
+    "LATE_CLOSING_COST_WEIGHT_V3",
     "VARIANTS",
     "RESIDUAL_SCALE_V1",
     "InvalidInputError",

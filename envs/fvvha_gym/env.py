@@ -1,4 +1,4 @@
-"""The single environment ``fvvha_gym/ValveLift-v2`` (and its variants and earlier versions)."""
+"""The single environment ``fvvha_gym/ValveLift-v3`` (and its variants and earlier versions)."""
 
 from __future__ import annotations
 
@@ -88,9 +88,12 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``Box(-10, 10, (16,) or (20,), float32)``: every entry is divided by its
-    scale and clipped to +-10. Measured values are sensor readings (with the
-    configured noise) at the start of the last control tick.
+    ``Box(-10, 10, (n,), float32)``: every entry is divided by its scale and
+    clipped to +-10. Measured values are sensor readings (with the
+    configured noise) at the start of the last control tick. ``n`` is 16
+    with ``observation="readings"`` (``-v0`` to ``-v2``) and 25 with
+    ``"extended"`` (``-v3``), 4 more in gain modes; the names are
+    ``env.unwrapped.observation_names``.
 
     | Index | Observation | Unit / scale |
     |---|---|---|
@@ -105,7 +108,12 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | 12-13 | crank phase in the engine cycle: sin, cos (720 deg CA = one turn) | - |
     | 14 | engine speed | / 1200 r/min |
     | 15 | target (maximum) lift of the cycle | / 10 mm |
-    | 16-19 | gain modes only: the held gain actions (log factors / log gain_range) | - |
+    | 16 | ``extended`` only: ``estimated_lift``, the controller's lift estimate x1^ (the backstepping observer's) | / 10 mm |
+    | 17 | ``estimated_velocity``: its velocity estimate x2^ | / 2 m/s |
+    | 18-19 | ``estimated_p_b``, ``estimated_p_d``: its estimates of P_B, P_D (the ``model`` estimator's; the readings with ``"measured"``) | / 10 MPa |
+    | 20 | ``reference_closed_time``: time since the cycle's reference returned to 0 (0 before it has) | / 10 ms |
+    | 21-24 | ``previous_error``, ``previous_error_5deg``, ``previous_error_10deg``, ``previous_error_20deg``: the previous cycle's measured lift error at this crank angle and 5, 10, 20 deg CA ahead (its mean over each 1-deg bin; 0 in an episode's first cycle) | mm |
+    | last 4 | gain modes only: the held gain actions (log factors / log gain_range) | - |
 
     ## Rewards
 
@@ -118,8 +126,14 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     reference returned to 0; ``failure_penalty = -w_failure_penalty`` on the
     step that ends in a numerical failure (a term that overflowed is 0
     there), else 0. Default weights 1, 0.01, 1, 0 and
-    ``DEFAULT_FAILURE_PENALTY`` (1000); every reward and term is finite in
-    float32.
+    ``DEFAULT_FAILURE_PENALTY`` (1000); ``-v3`` weighs a landing
+    ``LANDING_WEIGHT_V3`` (100) per (m/s)^2 and a ms off the seat after
+    closing ``CLOSING_WEIGHT_V3`` (5, 1 per step): an endless hover then
+    costs more than BIF's hardest landing (0.45 m/s, 20) even at a discount
+    of 0.98 per step (50). Every reward and term is finite in float32. ``reward_weights``
+    given to ``gymnasium.make`` replaces the id's whole table (Gymnasium
+    merges arguments one level deep): to change one weight of ``-v3``, pass
+    ``{**fvvha_gym.VARIANTS[env_id]["reward_weights"], "closing": 2.0}``.
 
     With ``tracking_normalization="cycle"`` the tracking term of a step is
     scaled by 0.1 s / (its engine cycle's period), so that every cycle
@@ -134,11 +148,14 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     each also in ``info``. ``cost_landing``: for each landing on the seat in
     the step, the landing speed's excess over ``landing_speed_limit``
     (default 0.3 m/s, a soft landing for a valve train) in m/s, else 0.
-    ``cost_late_closing``: ``late_closing_cost_weight`` (default 0) times
-    the crank angle [deg CA] the valve spent off its seat in the step beyond
+    ``cost_late_closing``: ``late_closing_cost_weight`` (default 0;
+    ``-v3``: ``LATE_CLOSING_COST_WEIGHT_V3``, 0.01) times the crank angle
+    [deg CA] the valve spent off its seat in the step beyond
     ``late_closing_limit_deg`` after the reference closed, so that hovering
-    above the seat to land softly costs. A constrained agent keeps its
-    expected sum below a budget.
+    above the seat to land softly costs: on ``-v3``, 10 deg CA of late
+    closing cost as much as 0.1 m/s of landing excess. A constrained agent
+    keeps its expected sum below a budget (BIF's own is 1.0 per cycle on
+    ``ValveLiftRandomized-v3``, mostly late closing).
 
     ## Starting State
 
@@ -161,8 +178,8 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Info
 
-    Every step: ``tracking``, ``effort``, ``landing``, ``failure_penalty`` (reward terms),
-    ``cost`` (the landing cost), ``lift`` and ``reference`` [m], ``command``
+    Every step: ``tracking``, ``effort``, ``landing``, ``closing``, ``failure_penalty`` (reward terms),
+    ``cost`` and its parts ``cost_landing`` and ``cost_late_closing``, ``lift`` and ``reference`` [m], ``command``
     and the true ``spool`` position [valve units]. When an engine
     cycle completes: ``info["cycle"]`` with the plant crate's per-cycle
     metrics (``max_abs_error``, ``rms_error`` [m], ``seating_velocity``
@@ -194,6 +211,7 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
     | ``landing_speed_limit`` | float | 0.3 | m/s, in [0, 100]: landing speed above which ``info["cost"]`` counts the excess and a cycle fails its spec |
     | ``late_closing_limit_deg`` | float | 10.0 | deg CA, in [0, 720]: late closing above which a cycle fails its spec (``info["cycle"]["spec_met"]``) and the valve's time off its seat costs |
     | ``late_closing_cost_weight`` | float | 0.0 | per deg CA, in [0, 1e6]: the weight of ``info["cost_late_closing"]`` |
+    | ``observation`` | str | ``"readings"`` | ``"readings"`` (16 entries) or ``"extended"`` (25: also the controller's estimates, the time since the reference closed and the previous cycle's error) |
     | ``reward_weights`` | mapping | None | ``tracking`` [1/mm^2], ``effort``, ``landing`` [1/(m/s)^2], ``closing`` [1/ms], ``failure_penalty`` (the penalty of a numerical failure), each in [0, 1e6]; ``seating`` and ``failure`` are their old names (deprecated) |
     | ``params`` | path or mapping | None | nominal parameters over the ``valve`` file's (TOML/JSON file or name -> value), validated |
     | ``max_lift_error_mm`` | float | 10.0 | mm, termination bound |
@@ -203,6 +221,17 @@ class ValveLiftEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
+    * v3: the valve-event spec in the reward, the cost and the observation,
+      on ``-v2``'s plant, sensors, estimator and integrator (bit for bit the
+      same trajectories for the same actions). Reward: tracking counted per
+      cycle (``tracking_normalization="cycle"``), landings weighted
+      ``LANDING_WEIGHT_V3`` (100), the ``closing`` term weighted
+      ``CLOSING_WEIGHT_V3`` (5 per ms off the seat after the reference
+      closed). Cost: the late closing's excess over 10 deg CA weighted
+      ``LATE_CLOSING_COST_WEIGHT_V3`` (0.01 per deg CA) beside the landing
+      excess. Observation: ``"extended"`` (25 entries, 29 in gain modes).
+      ``DEFAULT_ENV_ID`` is ``fvvha_gym/ValveLift-v3``; ``-v2`` and earlier
+      warn as out of date.
     * All versions, fvvha-gym 0.3 (no trajectory, observation, action or
       reward changes): the reward term ``seating`` is ``landing`` (in
       ``info`` and ``reward_weights``) and the weight ``failure`` is

@@ -16,7 +16,7 @@ Gymnasium environments, stepping before the first ``reset()`` raises
     from stable_baselines3 import SAC
     from fvvha_gym.sb3 import make_vec_env
 
-    venv = make_vec_env("fvvha_gym/ValveLift-v2", n_envs=8, seed=0)
+    venv = make_vec_env("fvvha_gym/ValveLift-v3", n_envs=8, seed=0)
     SAC("MlpPolicy", venv, verbose=1).learn(10_000)  # logs rollout/ep_rew_mean
 
 The copies are one batch, not Python environments: ``get_attr`` answers the

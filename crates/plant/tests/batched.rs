@@ -8,7 +8,7 @@ use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::physics::ode::Method;
 use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::task::batch::StepScratch;
-use fvvha_plant::task::{ActionMode, Scenario, Task, TaskConfig};
+use fvvha_plant::task::{ActionMode, ObservationSet, Scenario, Task, TaskConfig};
 use fvvha_plant::{
     AnyController, ClosedLoop, ControllerGains, ControllerKind, CycleSpec, LiftSchedule, Params, SimConfig,
 };
@@ -95,6 +95,7 @@ fn task(i: usize) -> Task {
         method: Method::Ros2,
         substeps: 2,
         max_episode_steps: Some(150 + 40 * i as u64),
+        observation: [ObservationSet::Readings, ObservationSet::Extended][i % 2],
         ..TaskConfig::default()
     };
     for (name, low, high) in [("m", 0.8, 1.2), ("beta_e", 0.7, 1.3), ("v_c", 0.8, 1.2)] {

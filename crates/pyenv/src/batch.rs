@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use fvvha_plant::closed_loop::metrics::CycleMetrics;
 use fvvha_plant::task::batch::StepScratch;
-use fvvha_plant::task::{StepOutcome, Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
+use fvvha_plant::task::{StepOutcome, Termination};
 use fvvha_plant::{Error, Task, TaskConfig};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
@@ -184,10 +184,7 @@ impl TaskBatch {
     }
     #[getter]
     fn observation_names(&self) -> PyResult<Vec<&'static str>> {
-        guarded("TaskBatch.observation_names", || {
-            let gains = if self.obs_dim() > OBSERVATION_NAMES.len() { &GAIN_FACTOR_NAMES[..] } else { &[] };
-            Ok(OBSERVATION_NAMES.iter().chain(gains).copied().collect())
-        })
+        guarded("TaskBatch.observation_names", || Ok(self.tasks[0].observation_names()))
     }
     /// Engine cycles per episode of each environment.
     #[getter]

@@ -17,7 +17,7 @@ use crate::physics::plant::{
 };
 use crate::physics::sensors::{Readings, SensorConfig, Sensors};
 use crate::physics::valve::ProportionalValve;
-use crate::reference::{deg_per_second, LiftSchedule};
+use crate::reference::{deg_per_second, CycleAt, LiftSchedule};
 
 /// Substeps per control tick of the default integrator (RK4); chosen by the
 /// accuracy comparison in `tests/integrator_accuracy.rs` (docs/performance.md).
@@ -209,11 +209,21 @@ impl<C: Controller> ClosedLoop<C> {
     pub fn time(&self) -> f64 {
         self.tick as f64 * self.dt
     }
-    /// The crank angle since the reference of the current cycle returned to
-    /// 0 \[deg CA\]; None before it has.
+    /// The time since the reference of the current cycle returned to 0 \[s\];
+    /// None before it has.
+    pub fn reference_closed_s(&self) -> Option<f64> {
+        self.cycle.reference_closed_at().map(|closed| self.time() - closed)
+    }
+
+    /// [`Self::reference_closed_s`] in crank angle \[deg CA\].
     pub fn late_closing_deg(&self) -> Option<f64> {
         let rpm = self.cycle.cycle().spec.rpm;
-        self.cycle.reference_closed_at().map(|closed| (self.time() - closed) * deg_per_second(rpm))
+        self.reference_closed_s().map(|closed_s| closed_s * deg_per_second(rpm))
+    }
+
+    /// The engine cycle of the current time, as the cycle metrics track it.
+    pub fn current_cycle(&self) -> &CycleAt {
+        self.cycle.cycle()
     }
 
     /// The crank angle of one control tick in the current cycle \[deg CA\].

@@ -76,6 +76,18 @@ pub enum AnyController {
     None,
 }
 
+/// What a controller believes of the plant ([`AnyController::estimate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// x1^ \[m\].
+    pub lift: f64,
+    /// x2^ \[m/s\].
+    pub velocity: f64,
+    /// P_B^ and P_D^ \[Pa\].
+    pub p_b: f64,
+    pub p_d: f64,
+}
+
 /// What the analytic controllers add to the paper's laws, alike for all:
 /// the estimator they read through and the backstepping seat logic.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -140,6 +152,25 @@ impl AnyController {
             Self::Backstepping(b) => Some(b),
             Self::BifIlc(c) => Some(&mut c.bif),
             _ => None,
+        }
+    }
+
+    /// The estimates the controller used at its last tick: the backstepping
+    /// observer's lift and velocity and its estimator's P_B and P_D (the
+    /// readings where the estimator reads them as they are); `readings`,
+    /// with velocity 0, for a controller without an observer.
+    pub fn estimate(&self, readings: &Readings) -> Estimate {
+        match self.as_backstepping() {
+            Some(b) => {
+                let pressures = b.estimator.estimate.unwrap_or(*readings);
+                Estimate {
+                    lift: b.observer.lift,
+                    velocity: b.observer.velocity,
+                    p_b: pressures.p_b,
+                    p_d: pressures.p_d,
+                }
+            }
+            None => Estimate { lift: readings.lift, velocity: 0.0, p_b: readings.p_b, p_d: readings.p_d },
         }
     }
 

@@ -8,7 +8,7 @@ use crate::closed_loop::metrics::CycleMetrics;
 use crate::closed_loop::sim::Trajectory;
 use crate::experiments::cases::Case;
 use crate::physics::sensors::SensorConfig;
-use crate::task::{Scenario, StepOutcome, Task, TaskConfig, Termination, GAIN_FACTOR_NAMES, OBSERVATION_NAMES};
+use crate::task::{Scenario, StepOutcome, Task, TaskConfig, Termination};
 
 type Result<T> = std::result::Result<T, PolicyError>;
 
@@ -35,8 +35,7 @@ impl Learned {
     /// names and action length must be the task's.
     pub fn new(policy: Policy, config: TaskConfig) -> Result<Self> {
         let task = Task::new(config)?;
-        let gains = if task.obs_dim() > OBSERVATION_NAMES.len() { &GAIN_FACTOR_NAMES[..] } else { &[] };
-        let names: Vec<&str> = OBSERVATION_NAMES.iter().chain(gains).copied().collect();
+        let names = task.observation_names();
         if policy.observation_names() != names.as_slice() {
             return Err(PolicyError::TaskMismatch {
                 policy: policy.name().to_string(),

@@ -13,7 +13,7 @@ use serde::de::value::{MapAccessDeserializer, SeqAccessDeserializer};
 use serde::de::{self, IntoDeserializer, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::config::{ActionMode, TaskConfig};
+use super::config::{ActionMode, ObservationSet, TaskConfig};
 use super::reward::{RewardWeights, TrackingNormalization};
 use super::scenario::Scenario;
 use crate::control::{ControllerGains, ControllerKind, ControllerOptions, EstimatorConfig, EstimatorKind, GainSet};
@@ -83,6 +83,8 @@ pub struct TaskArgs {
     pub late_closing_limit_deg: f64,
     /// Cost per deg CA off the seat beyond the late-closing limit.
     pub late_closing_cost_weight: f64,
+    /// The observation's entries: "readings" or "extended".
+    pub observation: ObservationSet,
 }
 
 /// None reads as the default of the field's type.
@@ -238,6 +240,7 @@ impl Default for TaskArgs {
             landing_speed_limit: config.landing_speed_limit,
             late_closing_limit_deg: config.late_closing_limit_deg,
             late_closing_cost_weight: config.late_closing_cost_weight,
+            observation: config.observation,
         }
     }
 }
@@ -282,6 +285,7 @@ impl TaskArgs {
             landing_speed_limit: self.landing_speed_limit,
             late_closing_limit_deg: self.late_closing_limit_deg,
             late_closing_cost_weight: self.late_closing_cost_weight,
+            observation: self.observation,
             params: resolve_params(self.params.as_ref(), self.valve)?,
             max_lift_error_mm: self.max_lift_error_mm,
             method: self.integrator,

@@ -45,6 +45,24 @@ impl ActionMode {
     }
 }
 
+/// Which entries the observation holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum ObservationSet {
+    /// [`OBSERVATION_NAMES`](super::OBSERVATION_NAMES) (`-v0` to `-v2`).
+    #[default]
+    #[serde(rename = "readings")]
+    Readings,
+    /// [`OBSERVATION_NAMES`](super::OBSERVATION_NAMES) then [`EXTENDED_OBSERVATION_NAMES`](super::EXTENDED_OBSERVATION_NAMES) (`-v3`).
+    #[serde(rename = "extended")]
+    Extended,
+}
+
+impl ObservationSet {
+    pub(super) fn is_readings(&self) -> bool {
+        *self == Self::Readings
+    }
+}
+
 /// Number of schedulable gain factors (k_1, k_2, k_vs, k_vc).
 pub const GAIN_FACTORS: usize = 4;
 
@@ -102,6 +120,10 @@ pub struct TaskConfig {
     /// (default 0: the cost is the landing cost alone); left out when 0.
     #[serde(skip_serializing_if = "is_zero")]
     pub late_closing_cost_weight: f64,
+    /// The observation's entries (default `readings`, as before `-v3`); left
+    /// out when it is the default.
+    #[serde(skip_serializing_if = "ObservationSet::is_readings")]
+    pub observation: ObservationSet,
     /// Overrides of the nominal parameters by name.
     pub params: BTreeMap<String, f64>,
     /// An episode terminates when |lift - x_1d| exceeds this \[mm\].
@@ -139,6 +161,7 @@ impl Default for TaskConfig {
             landing_speed_limit: DEFAULT_LANDING_SPEED_LIMIT,
             late_closing_limit_deg: DEFAULT_LATE_CLOSING_LIMIT_DEG,
             late_closing_cost_weight: 0.0,
+            observation: ObservationSet::Readings,
             params: BTreeMap::new(),
             max_lift_error_mm: 10.0,
             method: Method::Rk4,

@@ -22,8 +22,8 @@ pub use args::{
     ChannelArg, CycleArg, EstimatorArg, ParamsArg, ScenarioArg, ScenarioName, SensorChannel, SensorNoiseArg, TaskArgs,
     Valve,
 };
-pub use config::{ActionMode, TaskConfig, GAIN_FACTORS, MAX_CYCLES, MAX_DECIMATION, MAX_EPISODE_STEPS};
-pub use observation::{GAIN_FACTOR_NAMES, OBSERVATION_NAMES, OBS_BOUND};
+pub use config::{ActionMode, ObservationSet, TaskConfig, GAIN_FACTORS, MAX_CYCLES, MAX_DECIMATION, MAX_EPISODE_STEPS};
+pub use observation::{observation_names, EXTENDED_OBSERVATION_NAMES, GAIN_FACTOR_NAMES, OBSERVATION_NAMES, OBS_BOUND};
 pub use outcome::StepOutcome;
 pub use reward::{
     RewardWeights, TrackingNormalization, DEFAULT_FAILURE_PENALTY, DEFAULT_LANDING_SPEED_LIMIT, REFERENCE_CYCLE_PERIOD,
@@ -39,7 +39,7 @@ use crate::physics::params::Params;
 use crate::physics::rng::Rng;
 use crate::physics::sensors::Readings;
 use crate::reference::crossings::OFF_SEAT_LIFT;
-use observation::MM;
+use observation::{ErrorHistory, MM};
 
 /// A step between its ticks: see [`Task::step_recorded`] and [`batch`].
 struct StepInProgress {
@@ -77,6 +77,10 @@ pub struct Task {
     baseline_command: f64,
     steps: u64,
     last_obs: Vec<f32>,
+    /// The previous cycle's lift error, for the `extended` observation.
+    history: Option<ErrorHistory>,
+    /// The reference at the start of the tick to come (that of its readings) \[m\].
+    tick_start_reference: f64,
 }
 
 impl Task {
@@ -97,6 +101,8 @@ impl Task {
             baseline_command: 0.0,
             steps: 0,
             last_obs: vec![0.0; obs_dim],
+            history: None,
+            tick_start_reference: 0.0,
         };
         task.reset(Some(0))?;
         Ok(task)
@@ -124,7 +130,12 @@ impl Task {
     }
 
     fn obs_dim_of(config: &TaskConfig) -> usize {
-        OBSERVATION_NAMES.len() + if config.action_mode.has_gains() { GAIN_FACTORS } else { 0 }
+        observation_names(config.observation, config.action_mode.has_gains()).len()
+    }
+
+    /// The names of the observation's entries, in order.
+    pub fn observation_names(&self) -> Vec<&'static str> {
+        observation_names(self.config.observation, self.config.action_mode.has_gains())
     }
 
     pub fn config(&self) -> &TaskConfig {
@@ -200,6 +211,12 @@ impl Task {
         self.readings = self.at_rest_readings();
         self.baseline_command = 0.0;
         self.steps = 0;
+        self.tick_start_reference = self.sim.schedule().sample(0.0).lift;
+        // Reused from episode to episode: a reset allocates nothing once built.
+        if !self.config.observation.is_readings() {
+            let history = self.history.get_or_insert_with(ErrorHistory::new);
+            history.clear();
+        }
         self.write_observation();
     }
 
@@ -306,6 +323,12 @@ impl Task {
         if let Some(recorder) = recorder {
             recorder.record(&report);
         }
+        if let Some(history) = &mut self.history {
+            let cycle = self.sim.current_cycle();
+            let crank_deg = cycle.crank_angle(report.time - self.sim.params().control_period());
+            history.record(cycle.index, crank_deg, report.readings.lift - self.tick_start_reference);
+        }
+        self.tick_start_reference = report.reference;
         let error = report.state.lift - report.reference;
         step.squared_error_mm += (error / MM) * (error / MM);
         if let Some(v) = report.landing {
@@ -363,7 +386,8 @@ impl Task {
 
     fn write_observation(&mut self) {
         let gains = self.config.action_mode.has_gains().then_some(&self.gain_actions);
-        observation::write(&mut self.last_obs, &self.sim, &self.readings, self.baseline_command, gains);
+        let (sim, readings, history) = (&self.sim, &self.readings, self.history.as_ref());
+        observation::write(&mut self.last_obs, sim, readings, self.baseline_command, history, gains);
     }
 
     /// Sets the controller's gains from the held gain actions.

@@ -283,6 +283,7 @@ fn a_snapshot_continues_exactly_as_the_original_and_a_damaged_one_is_refused() {
         scenario: Scenario::random(),
         sensors: crate::physics::sensors::SensorConfig::realistic(),
         controller_options: crate::control::ControllerOptions::v2(),
+        observation: ObservationSet::Extended,
         ..TaskConfig::default()
     };
     config.randomize.insert("m".into(), [0.8, 1.2]);
@@ -306,4 +307,90 @@ fn a_snapshot_continues_exactly_as_the_original_and_a_damaged_one_is_refused() {
     for damaged in [&bytes[..bytes.len() - 1], &altered[..], &bytes[..20], b"not a snapshot"] {
         assert!(matches!(Task::from_snapshot(damaged), Err(Error::Snapshot { .. })));
     }
+}
+
+/// The `extended` observation's entries by name, of a task's current observation.
+fn entry(t: &Task, name: &str) -> f32 {
+    let names = t.observation_names();
+    t.observation()[names.iter().position(|n| *n == name).unwrap()]
+}
+
+#[test]
+fn the_extended_observation_adds_its_entries_before_the_gains() {
+    for (mode, gains) in [(ActionMode::Residual, 0), (ActionMode::ResidualGains, GAIN_FACTORS)] {
+        let t = task(TaskConfig { action_mode: mode, observation: ObservationSet::Extended, ..TaskConfig::default() });
+        let names = t.observation_names();
+        assert_eq!(names.len(), t.obs_dim());
+        assert_eq!(t.obs_dim(), OBSERVATION_NAMES.len() + EXTENDED_OBSERVATION_NAMES.len() + gains);
+        assert_eq!(&names[OBSERVATION_NAMES.len()..][..EXTENDED_OBSERVATION_NAMES.len()], EXTENDED_OBSERVATION_NAMES);
+    }
+    let plain = task(TaskConfig::default());
+    assert_eq!(plain.observation_names(), OBSERVATION_NAMES, "the readings set is the ids before -v3's");
+}
+
+#[test]
+fn the_previous_cycle_s_error_is_read_at_the_same_crank_angle_and_ahead() {
+    let mut history = ErrorHistory::new();
+    for bin in 0..720 {
+        history.record(0, bin as f64 + 0.5, bin as f64 * 1e-6);
+    }
+    history.record(1, 0.2, 1.0);
+    for (crank_deg, ahead) in [(3.7, 0), (3.7, 20), (710.0, 20), (0.0, 5)] {
+        let expected = ((crank_deg as usize + ahead) % 720) as f64 * 1e-6;
+        assert_eq!(history.previous_at(crank_deg, ahead), expected, "{crank_deg} + {ahead}");
+    }
+    history.clear();
+    assert_eq!(history.previous_at(3.7, 0), 0.0, "a new episode starts with no previous cycle");
+}
+
+#[test]
+fn on_a_steady_cycle_the_previous_error_is_today_s_error_and_the_estimates_follow_the_options() {
+    let config = TaskConfig { observation: ObservationSet::Extended, ..TaskConfig::default() };
+    let mut t = task(config);
+    let (mut squared_error, mut squared_difference, mut first_cycle_previous) = (0.0f32, 0.0f32, 0.0f32);
+    let mut closed_time = Vec::new();
+    for _ in 0..1500 {
+        t.step(&[0.0]).unwrap();
+        let cycle = t.sim().current_cycle().index;
+        if cycle == 0 {
+            first_cycle_previous = first_cycle_previous.max(entry(&t, "previous_error").abs());
+        }
+        if cycle == 2 {
+            let error = entry(&t, "lift_error");
+            squared_error += error * error;
+            squared_difference += (entry(&t, "previous_error") - error).powi(2);
+            closed_time.push((entry(&t, "reference"), entry(&t, "reference_closed_time")));
+        }
+        // Ideal sensors read as they are: the pressure estimates are the readings.
+        assert_eq!(entry(&t, "estimated_p_b"), entry(&t, "p_b"));
+        assert_eq!(entry(&t, "estimated_p_d"), entry(&t, "p_d"));
+    }
+    assert_eq!(first_cycle_previous, 0.0, "no previous cycle in the first");
+    // The cycle repeats: last cycle's error at this angle is today's, to a
+    // fraction of the error (it is a 1-deg mean of ticks, today's one sample,
+    // and BIF's delay adapts from cycle to cycle).
+    let (rms_error, rms_difference) = (squared_error.sqrt(), squared_difference.sqrt());
+    assert!(rms_difference < 0.2 * rms_error, "{rms_error} {rms_difference}");
+    let open = closed_time.iter().filter(|(reference, _)| *reference > 0.0);
+    assert!(
+        open.clone().count() > 100 && open.clone().all(|(_, closed)| *closed == 0.0),
+        "0 while the reference is open"
+    );
+    let after: Vec<f32> =
+        closed_time.iter().skip_while(|(r, _)| *r == 0.0).filter(|(r, _)| *r == 0.0).map(|c| c.1).collect();
+    assert!(after.windows(2).all(|w| w[1] > w[0]) && after.len() > 10, "it grows once the reference closed");
+    // 20 steps of 0.2 ms: 4 ms, 0.4 of the 10-ms scale, after the first sample.
+    assert!((after[20] - after[0] - 0.4).abs() < 1e-4, "{} {}", after[0], after[20]);
+
+    let mut model = task(TaskConfig {
+        observation: ObservationSet::Extended,
+        sensors: crate::physics::sensors::SensorConfig::realistic(),
+        controller_options: crate::control::ControllerOptions::v2(),
+        ..TaskConfig::default()
+    });
+    let differs = (0..300).any(|_| {
+        model.step(&[0.0]).unwrap();
+        entry(&model, "estimated_p_b") != entry(&model, "p_b")
+    });
+    assert!(differs, "the model estimator's P_B is its own, not the noisy reading");
 }

@@ -42,8 +42,8 @@ use fvvha_plant::physics::sensors::{Channel, SensorConfig};
 use fvvha_plant::reference::CycleSpec;
 use fvvha_plant::task::batch::StepScratch;
 use fvvha_plant::task::{
-    RewardWeights, Termination, TrackingNormalization, MAX_CYCLES, MAX_DECIMATION, MAX_SCHEDULE_CYCLES, OBS_BOUND,
-    RPM_RANGE,
+    ObservationSet, RewardWeights, Termination, TrackingNormalization, MAX_CYCLES, MAX_DECIMATION, MAX_SCHEDULE_CYCLES,
+    OBS_BOUND, RPM_RANGE,
 };
 use fvvha_plant::{
     physics::ode::Method, ActionMode, AnyController, ClosedLoop, ControllerGains, ControllerKind, Error, LiftSchedule,
@@ -266,6 +266,7 @@ fn task_case(p: Params, r: &mut Reader) -> Result<(), TestCaseError> {
         } else {
             number(r, 0.0, 100.0)
         },
+        observation: r.pick(&[ObservationSet::Readings, ObservationSet::Extended]),
         params,
         max_lift_error_mm: number(r, 0.1, 20.0),
         method: r.pick(&[Method::Rk4, Method::EtdRk4, Method::Heun, Method::Euler, Method::Ros2]),

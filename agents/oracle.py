@@ -1,0 +1,332 @@
+"""Oracle reference scores: per steady scenario, the best *fixed* residual
+profile over the engine cycle on top of BIF, found by CMA-ES, and its score
+next to BIF's.
+
+    python -m agents.oracle --output envs/fvvha_gym/reference_scores.json
+
+The profile is piecewise linear in crank angle: `knots` values, evenly
+spaced over the open event (from 10 deg CA before the reference opens to 90
+deg CA after it closes, 0 outside and at both ends), added to BIF's command
+as the residual action of the id, the same every cycle. It is a feed-forward
+with no feedback beyond BIF's own, so what it reaches is a lower bound on
+what a controller can do on that scenario.
+
+The search runs on the true plant with ideal sensors (deterministic), over
+``SEARCH_CYCLES`` cycles of which the last ``SEARCH_SCORED`` are scored:
+the profile pays only once the cycle repeats. It minimizes the mean RMS
+lift error of those cycles under the valve-event spec measured against
+BIF's own cycles: hardest landing at most BIF's + 0.05 m/s, late closing at
+most BIF's, bounce at most BIF's + 0.02 mm (each excess is penalized).
+BIPOP-CMA-ES (the ``cma`` package, restarts with growing and small
+populations) evaluates each generation in one vector-env call.
+
+The best profile is then scored with the id's own sensors over
+``SCORE_SEEDS`` noise seeds (``SCORE_CYCLES`` cycles, the last
+``SCORE_SCORED`` scored, the worst over seeds for the spec), next to BIF on
+the same seeds. Transient cases and random plants have no fixed optimum and
+get no oracle score. :func:`fvvha_gym.normalized_score` reads the file:
+0 is BIF, 100 the oracle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+import fvvha_gym
+from fvvha_gym import _config
+from fvvha_gym.vector import ValveLiftVectorEnv
+
+from .evaluation import MISMATCHES
+
+#: The id whose plant, sensors and controller the oracle is scored on
+#: (``-v2`` has the same, so its scores hold for both).
+ENV_ID = "fvvha_gym/ValveLift-v3"
+#: The scenarios with a fixed optimum: the paper's case 1 at four lifts and
+#: case 2 on the nominal plant, and each mismatch plant at 1200 r/min, 12 mm.
+SCENARIOS: dict[str, dict[str, Any]] = {
+    **{f"case1-{lift}mm": {"engine_speed_rpm": 1200.0, "lift_mm": float(lift)} for lift in (12, 10, 8, 5)},
+    "case2": {"engine_speed_rpm": 120.0, "lift_mm": 12.0},
+    **{name: {"engine_speed_rpm": 1200.0, "lift_mm": 12.0, "randomize": {k: (f, f) for k, f in factors.items()}} for name, factors in MISMATCHES.items()},
+}
+SEARCH_CYCLES, SEARCH_SCORED = 4, 2
+SCORE_CYCLES, SCORE_SCORED = 6, 3
+SCORE_SEEDS = (0, 1, 2)
+#: The window of the profile around the open event [deg CA].
+BEFORE_OPENING_DEG, AFTER_CLOSING_DEG = 10.0, 90.0
+#: The spec's slack against BIF's own cycles.
+LANDING_SLACK, BOUNCE_SLACK_MM = 0.05, 0.02
+#: Objective per unit of spec excess [mm of RMS per m/s, per ms, per mm].
+LANDING_PENALTY, LATE_PENALTY, BOUNCE_PENALTY = 10.0, 0.1, 1.0
+#: The objective of a candidate whose episode terminated early [mm].
+FAILED = 100.0
+
+
+@dataclass
+class Settings:
+    """The search's settings, stored with the scores."""
+
+    knots: int = 50
+    #: Evaluations per scenario, over all restarts.
+    max_evaluations: int = 6000
+    #: At 120 r/min a cycle has ten times the ticks: fewer evaluations.
+    max_evaluations_slow: int = 2000
+    restarts: int = 2
+    sigma0: float = 0.2
+    seed: int = 1
+
+
+@dataclass
+class Cycles:
+    """What a controller did on a scenario's scored cycles: the mean RMS and
+    the worst of the rest [mm, m/s, ms, deg CA, mm]."""
+
+    rms_mm: float
+    max_error_mm: float
+    landing_speed: float
+    late_closing_ms: float
+    late_closing_deg: float
+    bounce_mm: float
+    spec_met_share: float
+    terminated: bool = False
+
+    @classmethod
+    def of(cls, cycles: Sequence[dict[str, Any]], terminated: bool) -> Cycles:
+        if terminated or not cycles:
+            return cls(math.inf, math.inf, math.inf, math.inf, math.inf, math.inf, 0.0, True)
+        return cls(
+            rms_mm=float(np.mean([c["rms_error"] for c in cycles]) * 1e3),
+            max_error_mm=max(c["max_abs_error"] for c in cycles) * 1e3,
+            landing_speed=max(c["seating_velocity"] for c in cycles),
+            late_closing_ms=max(c["late_closing_ms"] for c in cycles),
+            late_closing_deg=max(c["late_closing_deg"] for c in cycles),
+            bounce_mm=max(c["bounce_mm"] for c in cycles),
+            spec_met_share=float(np.mean([bool(c["spec_met"]) for c in cycles])),
+        )
+
+
+def objective(result: Cycles, bif: Cycles) -> float:
+    """Mean RMS [mm] plus the penalties of the spec's excesses over BIF's."""
+    if result.terminated:
+        return FAILED
+    excess = (
+        LANDING_PENALTY * max(0.0, result.landing_speed - bif.landing_speed - LANDING_SLACK)
+        + LATE_PENALTY * max(0.0, result.late_closing_ms - bif.late_closing_ms)
+        + BOUNCE_PENALTY * max(0.0, result.bounce_mm - bif.bounce_mm - BOUNCE_SLACK_MM)
+    )
+    return result.rms_mm + excess
+
+
+class Profiles:
+    """Runs piecewise-linear residual profiles on one scenario, one vector-env
+    copy each, and returns each copy's scored cycles."""
+
+    def __init__(self, scenario: dict[str, Any], knots: int, sensor_noise: Any, cycles: int, scored: int) -> None:
+        self.kwargs = {**fvvha_gym.VARIANTS[ENV_ID], **scenario, "sensor_noise": sensor_noise, "cycles": cycles}
+        self.scored, self.knots = scored, knots
+        self.envs: dict[int, ValveLiftVectorEnv] = {}
+        setup = {k: v for k, v in self.kwargs.items() if k not in ("cycles", "residual_scale")}
+        probe = fvvha_gym.simulate("bif", cycles=1, record_every=1, **setup)
+        decimation = _config.build_config(**self.kwargs)["decimation"]
+        rpm = scenario["engine_speed_rpm"]
+        period_s = 120.0 / rpm
+        reference, t = probe.trajectory["reference"], probe.trajectory["time"]
+        open_s = t[reference > 0.0]
+        deg_per_s = 6.0 * rpm
+        low = open_s.min() * deg_per_s - BEFORE_OPENING_DEG
+        high = open_s.max() * deg_per_s + AFTER_CLOSING_DEG
+        self.window_deg = (float(low), float(high))
+        dt = float(t[1] - t[0])
+        steps = fvvha_gym.episode_steps(**self.kwargs)
+        # The crank angle at each step's start, and the profile's weights there.
+        crank = ((np.arange(steps) * decimation * dt) % period_s) * deg_per_s
+        nodes = np.linspace(low, high, knots + 2)
+        self.weights = np.stack([np.interp(crank, nodes, np.eye(knots + 2)[j]) for j in range(1, knots + 1)], axis=1)
+        self.steps = steps
+
+    def env(self, n: int) -> ValveLiftVectorEnv:
+        if n not in self.envs:
+            self.envs[n] = ValveLiftVectorEnv(n, autoreset_mode=AutoresetMode.DISABLED, **self.kwargs)
+        return self.envs[n]
+
+    def run(self, profiles: np.ndarray, seed: int = 0) -> list[Cycles]:
+        """Each row of `profiles` (knots values in [-1, 1]) on a copy of its own."""
+        n = len(profiles)
+        env = self.env(n)
+        env.reset(seed=[seed] * n)
+        actions = np.clip(profiles @ self.weights.T, -1.0, 1.0).astype(np.float32)
+        cycles: list[list[dict[str, Any]]] = [[] for _ in range(n)]
+        terminated = np.zeros(n, bool)
+        done = np.zeros(n, bool)
+        for step in range(self.steps):
+            _, _, term, trunc, info = env.step(actions[:, step : step + 1])
+            if "cycle" in info:
+                metrics = info["cycle"]
+                for i in np.flatnonzero(info["_cycle"] & ~done):
+                    cycles[i].append({name: metrics[name][i] for name in ("rms_error", "max_abs_error", "seating_velocity", "late_closing_ms", "late_closing_deg", "bounce_mm", "spec_met")})
+            terminated |= term & ~done
+            done |= term | trunc
+            if done.all():
+                break
+        return [Cycles.of(c[-self.scored :], bool(terminated[i]) or len(c) < self.scored) for i, c in enumerate(cycles)]
+
+
+@dataclass
+class Search:
+    """One scenario's search: the best profile, its objective and how it converged."""
+
+    scenario: str
+    knots: int
+    window_deg: tuple[float, float]
+    evaluations: int
+    best_objective: float
+    profile: list[float]
+    #: (evaluations, best objective so far) after each generation.
+    convergence: list[tuple[int, float]] = field(default_factory=list)
+    #: Evaluations at which each run (the first and each restart) started.
+    restarts_at: list[int] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Search, Cycles]:
+    """The CMA-ES search of scenario `name` on ideal sensors; with BIF's cycles there."""
+    import cma
+
+    started = time.perf_counter()
+    knots = knots or settings.knots
+    scenario = SCENARIOS[name]
+    profiles = Profiles(scenario, knots, None, SEARCH_CYCLES, SEARCH_SCORED)
+    bif = profiles.run(np.zeros((1, knots)))[0]
+    budget = settings.max_evaluations_slow if scenario["engine_speed_rpm"] < 600.0 else settings.max_evaluations
+    state = {"evaluations": 0, "best": math.inf, "profile": np.zeros(knots)}
+
+    def batch(candidates: list[np.ndarray]) -> list[float]:
+        results = profiles.run(np.asarray(candidates))
+        values = [objective(r, bif) for r in results]
+        state["evaluations"] += len(values)
+        best = int(np.argmin(values))
+        if values[best] < state["best"]:
+            state["best"], state["profile"] = values[best], np.asarray(candidates[best]).copy()
+        return values
+
+    convergence: list[tuple[int, float]] = []
+    restarts_at: list[int] = []
+
+    def record(es: Any) -> None:
+        if es.countiter == 1:
+            restarts_at.append(state["evaluations"] - es.popsize)
+        convergence.append((state["evaluations"], round(state["best"], 6)))
+
+    options = {"bounds": [-1.0, 1.0], "seed": settings.seed, "verbose": -9, "maxfevals": budget // (settings.restarts + 1), "tolfun": 1e-5}
+    cma.fmin2(
+        None,
+        np.zeros(knots),
+        settings.sigma0,
+        options=options,
+        restarts=settings.restarts,
+        bipop=True,
+        parallel_objective=batch,
+        callback=record,
+    )
+    result = Search(name, knots, profiles.window_deg, state["evaluations"], float(state["best"]), [float(v) for v in state["profile"]], convergence, restarts_at)
+    result.wall_time_s = time.perf_counter() - started
+    return result, bif
+
+
+def score(name: str, profile: Sequence[float], sensor_noise: Any) -> tuple[Cycles, Cycles]:
+    """The profile and BIF over :data:`SCORE_SEEDS` with `sensor_noise`:
+    mean RMS, the worst of the rest, the spec's pass rate over all cycles."""
+    profiles = Profiles(SCENARIOS[name], len(profile), sensor_noise, SCORE_CYCLES, SCORE_SCORED)
+    both = np.stack([np.asarray(profile), np.zeros(len(profile))])
+    runs = [profiles.run(both, seed=seed) for seed in SCORE_SEEDS]
+
+    def merged(index: int) -> Cycles:
+        rs = [run[index] for run in runs]
+        if any(r.terminated for r in rs):
+            return Cycles.of([], True)
+        return Cycles(
+            rms_mm=float(np.mean([r.rms_mm for r in rs])),
+            max_error_mm=max(r.max_error_mm for r in rs),
+            landing_speed=max(r.landing_speed for r in rs),
+            late_closing_ms=max(r.late_closing_ms for r in rs),
+            late_closing_deg=max(r.late_closing_deg for r in rs),
+            bounce_mm=max(r.bounce_mm for r in rs),
+            spec_met_share=float(np.mean([r.spec_met_share for r in rs])),
+        )
+
+    return merged(0), merged(1)
+
+
+def scenario_entry(name: str, settings: Settings, resolution_check: bool) -> dict[str, Any]:
+    """The search, its scores with ideal and with the id's sensors, and (if
+    asked) the RMS that twice the knots reach."""
+    found, _ = search(name, settings)
+    sensors = fvvha_gym.VARIANTS[ENV_ID]["sensor_noise"]
+    ideal_oracle, ideal_bif = score(name, found.profile, None)
+    noisy_oracle, noisy_bif = score(name, found.profile, sensors)
+    entry: dict[str, Any] = {
+        "kwargs": SCENARIOS[name],
+        "search": asdict(found),
+        "ideal_sensors": {"bif": asdict(ideal_bif), "oracle": asdict(ideal_oracle)},
+        "id_sensors": {"bif": asdict(noisy_bif), "oracle": asdict(noisy_oracle)},
+    }
+    if resolution_check:
+        doubled, _ = search(name, settings, knots=2 * settings.knots)
+        doubled_ideal, _ = score(name, doubled.profile, None)
+        entry["doubled_knots"] = {"search": asdict(doubled), "ideal_sensors_rms_mm": doubled_ideal.rms_mm}
+    return entry
+
+
+def _run(job: tuple[str, Settings, bool]) -> tuple[str, dict[str, Any]]:
+    name, settings, check = job
+    return name, scenario_entry(name, settings, check)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--output", type=Path, required=True, help="the JSON file of the scores (the package's: envs/fvvha_gym/reference_scores.json)")
+    p.add_argument("--scenarios", nargs="*", default=list(SCENARIOS), choices=list(SCENARIOS))
+    p.add_argument("--resolution-check", nargs="*", default=["case1-12mm", "case2"], help="scenarios searched again with twice the knots")
+    p.add_argument("--workers", type=int, default=2)
+    for name, default in asdict(Settings()).items():
+        p.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
+    args = p.parse_args(argv)
+    settings = Settings(**{name: getattr(args, name) for name in asdict(Settings())})
+    started = time.perf_counter()
+    jobs = [(name, settings, name in args.resolution_check) for name in args.scenarios]
+    # The slowest jobs first, so that two workers finish together.
+    jobs.sort(key=lambda job: (SCENARIOS[job[0]]["engine_speed_rpm"], not job[2]))
+    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+        entries = dict(pool.imap_unordered(_run, jobs))
+    scores = {
+        "env_id": ENV_ID,
+        "versions": ["v2", "v3"],
+        "procedure": {
+            "command": "python -m agents.oracle",
+            "settings": asdict(settings),
+            "search": {"cycles": SEARCH_CYCLES, "scored": SEARCH_SCORED, "sensors": "ideal"},
+            "score": {"cycles": SCORE_CYCLES, "scored": SCORE_SCORED, "seeds": list(SCORE_SEEDS)},
+            "workers": args.workers,
+            "wall_time_s": round(time.perf_counter() - started, 1),
+            "fvvha_gym": fvvha_gym.__version__,
+        },
+        "scenarios": {name: entries[name] for name in args.scenarios},
+    }
+    args.output.write_text(json.dumps(scores, indent=1) + "\n")
+    for name, entry in scores["scenarios"].items():
+        b, o = entry["id_sensors"]["bif"], entry["id_sensors"]["oracle"]
+        print(f"{name}: RMS {o['rms_mm']:.3f} against BIF's {b['rms_mm']:.3f} mm ({o['rms_mm'] / b['rms_mm']:.2f}x); late closing {o['late_closing_ms']:.1f} against {b['late_closing_ms']:.1f} ms")
+
+
+if __name__ == "__main__":
+    main()
