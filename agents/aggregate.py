@@ -21,6 +21,8 @@ import numpy as np
 from rliable import library as rly
 from scipy.stats import trim_mean
 
+import fvvha_gym
+
 from .evaluation import EVALUATION_SETS, EpisodeResult
 
 #: Bootstrap resamples of the aggregate intervals (rliable's default of 50 000
@@ -121,7 +123,35 @@ def aggregate_row(
         "failure_rate": float(np.mean([r.failed for r in results])),
         "seeds": runs,
         "env_id": env_id,
+        "late_closing_ms_worst": worst(column("late_closing_ms")),
+        "late_closing_deg_worst": worst(column("late_closing_deg")),
+        "bounce_mm_worst": worst(column("bounce_mm")),
+        "spec_met_rate": finite_mean(column("spec_met_share")),
+        "normalized_score": normalized(results, env_id) if evaluation_set == "paper" else float("nan"),
     }
+
+
+def worst(values: np.ndarray) -> float:
+    return float(np.nanmax(values)) if np.isfinite(values).any() else float("nan")
+
+
+def normalized(results: Sequence[EpisodeResult], env_id: str) -> float:
+    """The mean normalized score (0 = BIF, 100 = the oracle;
+    :func:`fvvha_gym.normalized_score`) over the `paper` set's episode groups
+    that have a reference score (its steady cases), each scored by its mean
+    RMS; NaN where none has (ids without reference scores). The `mismatch`
+    set's groups run random cycles, not the oracle's steady ones: no score."""
+    try:
+        scored = fvvha_gym.reference_scores(env_id)
+    except fvvha_gym.InvalidInputError:
+        return float("nan")
+    by_group: dict[str, list[float]] = {}
+    for r in results:
+        if r.group in scored and math.isfinite(r.rms_error_mm):
+            by_group.setdefault(r.group, []).append(r.rms_error_mm)
+    if not by_group:
+        return float("nan")
+    return float(np.mean([fvvha_gym.normalized_score(group, float(np.mean(rms)), env_id) for group, rms in by_group.items()]))
 
 
 #: The baselines every configuration is compared with.
@@ -222,6 +252,8 @@ TARGET_SETS = ("paper", "randomized-plants", "mismatch")
 #: absolute and over BIF's.
 TARGET_LANDING_M_S = 0.5
 TARGET_LANDING_OVER_BIF_M_S = 0.1
+#: How much later than BIF the best configuration may close, worst over a set's episodes [ms].
+TARGET_LATE_CLOSING_OVER_BIF_MS = 1.0
 #: The moonshot: this fraction of BIF's RMS error on these sets, under the same landing bound.
 MOONSHOT_RATIO = 0.5
 MOONSHOT_SETS = ("randomized-plants", "mismatch")
@@ -261,6 +293,8 @@ def targets(
                 f"mean hardest landing <= {TARGET_LANDING_M_S} m/s": landing <= TARGET_LANDING_M_S,
                 f"mean hardest landing <= BIF's + {TARGET_LANDING_OVER_BIF_M_S} m/s": landing <= bif_landing + TARGET_LANDING_OVER_BIF_M_S,
                 "failure rate not above BIF's": mine["failure_rate"] <= bif["failure_rate"],
+                "spec pass rate not below BIF's": not mine["spec_met_rate"] < bif["spec_met_rate"],
+                f"worst late closing <= BIF's + {TARGET_LATE_CLOSING_OVER_BIF_MS} ms": not mine["late_closing_ms_worst"] > bif["late_closing_ms_worst"] + TARGET_LATE_CLOSING_OVER_BIF_MS,
             }
             out.append(
                 {
@@ -268,7 +302,9 @@ def targets(
                     "measured": (
                         f"RMS {mine['rms_error_mm']:.4f} mm vs BIF {bif['rms_error_mm']:.4f}, paired "
                         f"{ratio_text(paired['rms_ratio'], paired['rms_ratio_ci_low'], paired['rms_ratio_ci_high'], 'bif')}; mean hardest landing "
-                        f"{landing:.3f} vs BIF {bif_landing:.3f} m/s; failure rate {mine['failure_rate']:.2f} vs BIF {bif['failure_rate']:.2f}"
+                        f"{landing:.3f} vs BIF {bif_landing:.3f} m/s; failure rate {mine['failure_rate']:.2f} vs BIF {bif['failure_rate']:.2f}; "
+                        f"spec pass rate {mine['spec_met_rate']:.2f} vs BIF {bif['spec_met_rate']:.2f}; worst late closing "
+                        f"{mine['late_closing_ms_worst']:.1f} vs BIF {bif['late_closing_ms_worst']:.1f} ms"
                     ),
                     "checks": checks,
                     "met": all(checks.values()),

@@ -84,7 +84,6 @@ _spec_constraint: &spec_constraint
 
 residual-v3:
   <<: *sac_v2
-  timesteps: 150000
   description: valve-command residual on BIF (-v3), the benchmark's check run
   env: fvvha_gym/ValveLiftRandomized-v3
   env_kwargs: {nominal_share: 0.3}

@@ -196,6 +196,8 @@ class EpisodeResult:
     late_closing_deg: float = float("nan")
     bounce_mm: float = float("nan")
     spec_met_share: float = float("nan")
+    #: The episode group (scenario) it belongs to, for per-scenario scores.
+    group: str = ""
 
 
 def score(cycles: list[dict[str, float | None]], failed: bool, termination: str | None) -> EpisodeResult:
@@ -351,6 +353,8 @@ def evaluate(
             for group in groups(evaluation_set, episodes, paper_seeds, env_id):
                 progress(f"{controller.name}{seed}: {group.name} ({len(group.seeds)} episodes)")
                 results, trace = run_group(controller, group, trace=group.name in TRACED)
+                for result in results:
+                    result.group = group.name
                 by_set.setdefault(evaluation_set, []).extend(results)
                 if trace is not None:
                     evaluation.traces.setdefault(group.name, {}).setdefault(controller.name, trace)

@@ -17,8 +17,9 @@ the profile pays only once the cycle repeats. It minimizes the mean RMS
 lift error of those cycles under the valve-event spec measured against
 BIF's own cycles: hardest landing at most BIF's + 0.05 m/s, late closing at
 most BIF's, bounce at most BIF's + 0.02 mm (each excess is penalized).
-BIPOP-CMA-ES (the ``cma`` package, restarts with growing and small
-populations) evaluates each generation in one vector-env call.
+IPOP-CMA-ES (the ``cma`` package; each restart doubles the population and
+starts from the best profile so far) evaluates each generation in one
+vector-env call.
 
 The best profile is then scored with the id's own sensors over
 ``SCORE_SEEDS`` noise seeds (``SCORE_CYCLES`` cycles, the last
@@ -78,9 +79,9 @@ class Settings:
 
     knots: int = 50
     #: Evaluations per scenario, over all restarts.
-    max_evaluations: int = 6000
+    max_evaluations: int = 8000
     #: At 120 r/min a cycle has ten times the ticks: fewer evaluations.
-    max_evaluations_slow: int = 2000
+    max_evaluations_slow: int = 2400
     restarts: int = 2
     sigma0: float = 0.2
     seed: int = 1
@@ -221,23 +222,27 @@ def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Sea
 
     convergence: list[tuple[int, float]] = []
     restarts_at: list[int] = []
-
-    def record(es: Any) -> None:
-        if es.countiter == 1:
-            restarts_at.append(state["evaluations"] - es.popsize)
-        convergence.append((state["evaluations"], round(state["best"], 6)))
-
-    options = {"bounds": [-1.0, 1.0], "seed": settings.seed, "verbose": -9, "maxfevals": budget // (settings.restarts + 1), "tolfun": 1e-5}
-    cma.fmin2(
-        None,
-        np.zeros(knots),
-        settings.sigma0,
-        options=options,
-        restarts=settings.restarts,
-        bipop=True,
-        parallel_objective=batch,
-        callback=record,
-    )
+    # IPOP-CMA-ES: each run doubles the population and starts from the best
+    # profile so far; run k gets 2^k shares of the budget, so that every run
+    # has about as many generations.
+    runs = settings.restarts + 1
+    shares = [2**k for k in range(runs)]
+    for k, share in enumerate(shares):
+        x0 = state["profile"].copy()
+        options = {
+            "bounds": [-1.0, 1.0],
+            "seed": settings.seed + k,
+            "verbose": -9,
+            "popsize": (4 + int(3 * math.log(knots))) * share,
+            "maxfevals": budget * share // sum(shares),
+            "tolfun": 1e-5,
+        }
+        es = cma.CMAEvolutionStrategy(x0, settings.sigma0, options)
+        restarts_at.append(state["evaluations"])
+        while not es.stop():
+            candidates = es.ask()
+            es.tell(candidates, batch(candidates))
+            convergence.append((state["evaluations"], round(state["best"], 6)))
     result = Search(name, knots, profiles.window_deg, state["evaluations"], float(state["best"]), [float(v) for v in state["profile"]], convergence, restarts_at)
     result.wall_time_s = time.perf_counter() - started
     return result, bif
@@ -292,15 +297,49 @@ def _run(job: tuple[str, Settings, bool]) -> tuple[str, dict[str, Any]]:
     return name, scenario_entry(name, settings, check)
 
 
+def markdown(scores: dict[str, Any]) -> str:
+    """The docs' tables of a reference-score file: the scores, then how each search converged."""
+    lines = [
+        "| scenario | BIF RMS mm | oracle RMS mm | oracle / BIF | oracle: max error mm / landing m/s / late closing ms / bounce mm | ideal sensors: BIF / oracle RMS mm (ratio) |",
+        "|---|---:|---:|---:|---|---|",
+    ]
+    for name, entry in scores["scenarios"].items():
+        b, o = entry["id_sensors"]["bif"], entry["id_sensors"]["oracle"]
+        bi, oi = entry["ideal_sensors"]["bif"], entry["ideal_sensors"]["oracle"]
+        lines.append(
+            f"| {name} | {b['rms_mm']:.3f} | {o['rms_mm']:.3f} | {o['rms_mm'] / b['rms_mm']:.2f} | "
+            f"{o['max_error_mm']:.2f} / {o['landing_speed']:.2f} / {o['late_closing_ms']:.1f} / {o['bounce_mm']:.2f} | "
+            f"{bi['rms_mm']:.3f} / {oi['rms_mm']:.3f} ({oi['rms_mm'] / bi['rms_mm']:.2f}) |"
+        )
+    lines += [
+        "",
+        "| scenario | evaluations | runs (restarts + 1) | best objective after each run | doubled knots: ideal-sensor RMS mm (change) |",
+        "|---|---:|---:|---|---|",
+    ]
+    for name, entry in scores["scenarios"].items():
+        search = entry["search"]
+        starts = search["restarts_at"][1:] + [search["evaluations"] + 1]
+        after_run = [next(best for evaluations, best in reversed(search["convergence"]) if evaluations <= start) for start in starts]
+        doubled = entry.get("doubled_knots")
+        single = entry["ideal_sensors"]["oracle"]["rms_mm"]
+        change = "-" if doubled is None else f"{doubled['ideal_sensors_rms_mm']:.3f} ({100 * (doubled['ideal_sensors_rms_mm'] / single - 1):+.0f} %)"
+        lines.append(f"| {name} | {search['evaluations']} | {len(search['restarts_at'])} | {' / '.join(f'{b:.3f}' for b in after_run)} | {change} |")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--output", type=Path, required=True, help="the JSON file of the scores (the package's: envs/fvvha_gym/reference_scores.json)")
+    p.add_argument("--tables", action="store_true", help="print the docs' tables of the --output file, and search nothing")
     p.add_argument("--scenarios", nargs="*", default=list(SCENARIOS), choices=list(SCENARIOS))
-    p.add_argument("--resolution-check", nargs="*", default=["case1-12mm", "case2"], help="scenarios searched again with twice the knots")
+    p.add_argument("--resolution-check", nargs="*", default=["case1-12mm", "case1-8mm"], help="scenarios searched again with twice the knots")
     p.add_argument("--workers", type=int, default=2)
     for name, default in asdict(Settings()).items():
         p.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
     args = p.parse_args(argv)
+    if args.tables:
+        print(markdown(json.loads(args.output.read_text())))
+        return
     settings = Settings(**{name: getattr(args, name) for name in asdict(Settings())})
     started = time.perf_counter()
     jobs = [(name, settings, name in args.resolution_check) for name in args.scenarios]

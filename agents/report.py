@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+import fvvha_gym
+
 from .evaluation import ANALYTIC, EVALUATION_SETS, STEADY_CYCLES, Evaluation, Trace, describe_sets, plant_kwargs
 
 #: The keys of a report.json row, in order.
@@ -35,6 +37,11 @@ ROW_KEYS = (
     "seating_velocity_m_s_worst",
     "seeds",
     "env_id",
+    "late_closing_ms_worst",
+    "late_closing_deg_worst",
+    "bounce_mm_worst",
+    "spec_met_rate",
+    "normalized_score",
 )
 #: The keys of a report_seeds.json row (one training seed of a configuration).
 SEED_ROW_KEYS = (*ROW_KEYS, "seed")
@@ -93,7 +100,10 @@ def markdown(
         "scored cycles; over all episodes of all seeds of a configuration its mean and interquartile mean (IQM),",
         "each with a 95 % stratified-bootstrap interval (rliable; seeds and episodes resampled); seating velocity:",
         "the episode's hardest landing; delay: mean half-lift delay; effort: RMS valve command [units];",
-        "failure: the episode ended early (|lift error| > 10 mm or a numerical failure).",
+        "failure: the episode ended early (|lift error| > 10 mm or a numerical failure). The valve-event spec",
+        "(docs/environments.md): late closing, the worst of all episodes, in ms and deg CA; bounce, the worst, in mm;",
+        "spec, the share of scored cycles that meet it; score, the normalized score (0 = BIF, 100 = the oracle's fixed",
+        "residual profile, `fvvha_gym.normalized_score`) averaged over the set's scenarios that have a reference score.",
         "",
     ]
     for evaluation_set in EVALUATION_SETS:
@@ -103,8 +113,8 @@ def markdown(
         lines += [
             f"## `{evaluation_set}`",
             "",
-            "| controller | seeds | episodes | max error mm (mean) | max error mm (worst) | RMS error mm | RMS 95 % CI | RMS IQM (95 % CI) | seating m/s | delay deg CA | effort | failure rate |",
-            "|---|---:|---:|---:|---:|---:|---|---|---:|---:|---:|---:|",
+            "| controller | seeds | episodes | max error mm (mean) | max error mm (worst) | RMS error mm | RMS 95 % CI | RMS IQM (95 % CI) | seating m/s | delay deg CA | effort | failure rate | late closing ms (deg CA) | bounce mm | spec | score |",
+            "|---|---:|---:|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for row in chosen:
             results = evaluation.results[row["controller"]][evaluation_set]
@@ -114,14 +124,43 @@ def markdown(
                 f"| {row['controller']} | {row['seeds']} | {row['episodes']} | {fmt(mean_max_value)} | {fmt(row['max_abs_error_mm'])} | "
                 f"{fmt(row['rms_error_mm'], 4)} | {fmt(row['rms_error_mm_ci_low'], 4)}-{fmt(row['rms_error_mm_ci_high'], 4)} | "
                 f"{fmt(row['rms_error_mm_iqm'], 4)} ({fmt(row['rms_error_mm_iqm_ci_low'], 4)}-{fmt(row['rms_error_mm_iqm_ci_high'], 4)}) | "
-                f"{fmt(row['seating_velocity_m_s'])} | {fmt(row['delay_deg'], 2)} | {fmt(row['valve_effort'], 2)} | {fmt(row['failure_rate'], 2)} |"
+                f"{fmt(row['seating_velocity_m_s'])} | {fmt(row['delay_deg'], 2)} | {fmt(row['valve_effort'], 2)} | {fmt(row['failure_rate'], 2)} | "
+                f"{fmt(row['late_closing_ms_worst'], 1)} ({fmt(row['late_closing_deg_worst'], 0)}) | {fmt(row['bounce_mm_worst'], 2)} | "
+                f"{fmt(row['spec_met_rate'], 2)} | {fmt(row['normalized_score'], 0)} |"
             )
         lines.append("")
+        if evaluation_set == "paper":
+            lines += oracle_table(env_id)
     if figures:
         lines += ["## Figures", ""]
         for path in figures:
             lines += [f"![{path.stem}]({path.name})", "", f"*{CAPTIONS[path.stem]}*", ""]
     return "\n".join(lines)
+
+
+def oracle_table(env_id: str) -> list[str]:
+    """The reference scores of the paper's steady cases on `env_id`'s sensors
+    (none where the id has no reference scores)."""
+    try:
+        scores = fvvha_gym.reference_scores(env_id)
+    except fvvha_gym.InvalidInputError:
+        return []
+    lines = [
+        "The oracle (a fixed residual profile on BIF, found by CMA-ES on ideal sensors; `fvvha_gym.reference_scores`) on",
+        "the same sensors, over its own settled cycles (three noise seeds); transient cases have no fixed optimum.",
+        "",
+        "| scenario | BIF RMS mm | oracle RMS mm | oracle / BIF | oracle max error mm | landing m/s | late closing ms | bounce mm |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, entry in scores.items():
+        if not name.startswith("case"):
+            continue
+        b, o = entry["bif"], entry["oracle"]
+        lines.append(
+            f"| {name} | {fmt(b['rms_mm'], 3)} | {fmt(o['rms_mm'], 3)} | {fmt(o['rms_mm'] / b['rms_mm'], 2)} | {fmt(o['max_error_mm'], 2)} | "
+            f"{fmt(o['landing_speed'], 2)} | {fmt(o['late_closing_ms'], 1)} | {fmt(o['bounce_mm'], 2)} |"
+        )
+    return [*lines, ""]
 
 
 def pyplot() -> Any:

@@ -178,3 +178,38 @@ def test_a_constrained_run_records_its_multiplier_and_selects_on_reseeded_valida
     resumed = train(["--resume", str(run), "--timesteps", "600", "--no-progress", "--eval-freq", "0", "--checkpoint-freq", "0"])
     assert resumed.model.num_timesteps == 600
     assert json.loads((run / "run.json").read_text())["constraint"]["multiplier"] >= 0
+
+
+def test_a_round_that_closes_later_than_bif_allows_is_not_admissible() -> None:
+    from agents.validation import LATE_CLOSING_SLACK_MS, late_closing_bound
+
+    def closing(rms: float, late_ms: float) -> EpisodeResult:
+        result = episode_result(rms, 0.2)
+        result.late_closing_ms = late_ms
+        return result
+
+    bound = late_closing_bound([closing(0.5, 9.0), closing(0.5, 11.0)])
+    assert bound == pytest.approx(10.0 + LATE_CLOSING_SLACK_MS)
+    hover = score_round([closing(0.1, 54.0), closing(0.1, 54.0)], 100, 0.5, bound)
+    on_time = score_round([closing(0.6, 10.0), closing(0.6, 11.0)], 200, 0.5, bound)
+    later = score_round([closing(0.6, 30.0)], 300, 0.5, bound)
+    assert not hover.admissible and on_time.admissible and hover.late_closing_ms == 54.0
+    # The hover's better RMS does not win; among inadmissible rounds, the least late one does.
+    assert min([hover, on_time], key=Round.rank) is on_time
+    assert min([hover, later], key=Round.rank) is later
+    # Rounds recorded before late closing was scored read as they were.
+    assert Round(1, 0.5, 0.2, 0, 8, True).late_closing_excess_ms() == 0.0
+
+
+def test_the_multiplier_stops_at_its_bound() -> None:
+    recorded = Constraint.from_mapping({"budget": 1.0, "learning_rate": 500.0, "update_every": 2, "max_multiplier": 100.0}, "test").to_dict()
+    penalty = SimpleNamespace(multiplier=0.0)
+    callback = AdaptMultiplier(penalty, recorded)  # type: ignore[arg-type]
+    callback.model = SimpleNamespace(logger=configure(None, []), num_timesteps=0)  # type: ignore[assignment]
+    for _ in range(5):
+        # A hover: 3.8 per cycle, far over the budget, every update.
+        callback.locals = {"infos": [{"cost": 3.8, "cycle": {}}, {"cost": 3.8, "cycle": {}}]}
+        callback._on_step()
+    assert penalty.multiplier == 100.0 == recorded["multiplier"]
+    with pytest.raises(AgentError, match="max_multiplier"):
+        Constraint.from_mapping({"max_multiplier": -1.0}, "test")

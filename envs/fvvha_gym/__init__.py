@@ -30,6 +30,7 @@ from ._core import (
 )
 from .env import CYCLE_METRIC_NAMES, TERMINATION_REASONS, TerminationReason, ValveLiftEnv
 from .policy import NativePolicy
+from .scores import normalized_score, reference_procedure, reference_scores
 from .vector import ValveLiftVectorEnv
 
 #: The package version: the workspace version of ``Cargo.toml``, compiled into the core.
@@ -294,6 +295,9 @@ __all__ = [
     "gains",
     "parameter_info",
     "plant_rhs",
+    "normalized_score",
+    "reference_procedure",
+    "reference_scores",
     "simulate",
     "valve_params",
 ]

@@ -13,7 +13,8 @@ copies, in alternating runs (median of 5): the ``-v1`` vector env (RK4 x8),
 the same with ``integrator="ros2", substeps=2`` (the Rust vector env steps
 such copies together, their plants' ROS2 substeps on SIMD lanes), the
 ``-v2`` vector env (ROS2 x2 and its costlier controller: noise, estimator,
-seat logic) and a ``SyncVectorEnv`` of ``-v2`` single envs.
+seat logic) and a ``SyncVectorEnv`` of ``-v2`` single envs. Last, the
+``-v3`` step's cost against the ``-v2`` step's (``--v3-only``: that alone).
 """
 
 from __future__ import annotations
@@ -87,8 +88,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per line (default 2)")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
+    parser.add_argument("--v3-only", action="store_true", help="only the -v3 step against the -v2 step")
     args = parser.parse_args()
     s = args.seconds
+    if args.v3_only:
+        v3_against_v2(s)
+        return
     rows: list[tuple[str, int, float]] = [("single env, gymnasium.make", 1, single_env(s))]
     for n in COPIES:
         rows.append(("Rust vector env", n, rust_vector(n, s)))
@@ -116,6 +121,18 @@ def main() -> None:
         print(f"vector env with 1 copy on {env_id}: {statistics.median(ratios):.2f}x the single env "
               f"(median of 7 alternating pairs, {min(ratios):.2f}-{max(ratios):.2f})")
     integrators(s)
+    v3_against_v2(s)
+
+
+def v3_against_v2(seconds: float) -> None:
+    """The -v3 step's cost against the -v2 step's in the vector env at 64
+    copies: the same plant and controller, plus the extended observation and
+    the spec's reward and cost terms (median of 7 alternating pairs)."""
+    v2, v3 = "fvvha_gym/ValveLiftRandomized-v2", "fvvha_gym/ValveLiftRandomized-v3"
+    ratios = [rust_vector(64, seconds / 2, env_id=v2) / rust_vector(64, seconds / 2, env_id=v3) for _ in range(7)]
+    print(f"
+-v3 step at 64 copies: {statistics.median(ratios):.3f}x the -v2 step's time "
+          f"(median of 7 alternating pairs, {min(ratios):.3f}-{max(ratios):.3f})")
 
 
 def integrators(seconds: float) -> None:
