@@ -199,6 +199,15 @@ class Search:
     wall_time_s: float = 0.0
 
 
+@dataclass
+class _Best:
+    """The best candidate of a search so far, and the evaluations spent."""
+
+    profile: np.ndarray
+    objective: float = math.inf
+    evaluations: int = 0
+
+
 def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Search, Cycles]:
     """The CMA-ES search of scenario `name` on ideal sensors; with BIF's cycles there."""
     import cma
@@ -209,15 +218,15 @@ def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Sea
     profiles = Profiles(scenario, knots, None, SEARCH_CYCLES, SEARCH_SCORED)
     bif = profiles.run(np.zeros((1, knots)))[0]
     budget = settings.max_evaluations_slow if scenario["engine_speed_rpm"] < 600.0 else settings.max_evaluations
-    state = {"evaluations": 0, "best": math.inf, "profile": np.zeros(knots)}
+    state = _Best(profile=np.zeros(knots))
 
     def batch(candidates: list[np.ndarray]) -> list[float]:
         results = profiles.run(np.asarray(candidates))
         values = [objective(r, bif) for r in results]
-        state["evaluations"] += len(values)
+        state.evaluations += len(values)
         best = int(np.argmin(values))
-        if values[best] < state["best"]:
-            state["best"], state["profile"] = values[best], np.asarray(candidates[best]).copy()
+        if values[best] < state.objective:
+            state.objective, state.profile = values[best], np.asarray(candidates[best]).copy()
         return values
 
     convergence: list[tuple[int, float]] = []
@@ -228,7 +237,7 @@ def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Sea
     runs = settings.restarts + 1
     shares = [2**k for k in range(runs)]
     for k, share in enumerate(shares):
-        x0 = state["profile"].copy()
+        x0 = state.profile.copy()
         options = {
             "bounds": [-1.0, 1.0],
             "seed": settings.seed + k,
@@ -238,12 +247,12 @@ def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Sea
             "tolfun": 1e-5,
         }
         es = cma.CMAEvolutionStrategy(x0, settings.sigma0, options)
-        restarts_at.append(state["evaluations"])
+        restarts_at.append(state.evaluations)
         while not es.stop():
             candidates = es.ask()
             es.tell(candidates, batch(candidates))
-            convergence.append((state["evaluations"], round(state["best"], 6)))
-    result = Search(name, knots, profiles.window_deg, state["evaluations"], float(state["best"]), [float(v) for v in state["profile"]], convergence, restarts_at)
+            convergence.append((state.evaluations, round(state.objective, 6)))
+    result = Search(name, knots, profiles.window_deg, state.evaluations, state.objective, [float(v) for v in state.profile], convergence, restarts_at)
     result.wall_time_s = time.perf_counter() - started
     return result, bif
 
@@ -347,7 +356,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     jobs.sort(key=lambda job: (SCENARIOS[job[0]]["engine_speed_rpm"], not job[2]))
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         entries = dict(pool.imap_unordered(_run, jobs))
-    scores = {
+    scores: dict[str, Any] = {
         "env_id": ENV_ID,
         "versions": ["v2", "v3"],
         "procedure": {

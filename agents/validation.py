@@ -136,7 +136,8 @@ class SelectOnValidation(BaseCallback):
     def validate(self) -> Round:
         if self.late_closing_bound_ms is None:
             # BIF: the baseline under a zero action (no residual, the gains as they are).
-            baseline = Controller("baseline", self.controller_kwargs, lambda obs: np.zeros((len(obs), *self.model.action_space.shape), np.float32))
+            action_shape = self.model.action_space.shape or ()
+            baseline = Controller("baseline", self.controller_kwargs, lambda obs: np.zeros((len(obs), *action_shape), np.float32))
             self.late_closing_bound_ms = late_closing_bound(run_group(baseline, self.group)[0])
         controller = Controller("validation", self.controller_kwargs, self.act)
         results, _ = run_group(controller, self.group)

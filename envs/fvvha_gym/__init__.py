@@ -202,8 +202,9 @@ def simulate(
     keyword arguments (``engine_speed_rpm``, ``lift_mm``, ``randomize``, ``valve``,
     ``gains``, ``sensor_noise``, ``estimator``, ``seat_logic``,
     ``integrator``, ``substeps``) are those of the environment, and default
-    to those of :data:`DEFAULT_ENV_ID` (``-v2``: realistic sensors, the
-    model estimator, the seat logic, gains matched under that noise);
+    to those of :data:`DEFAULT_ENV_ID` (``-v3``, whose plant and controller
+    are ``-v2``'s: realistic sensors, the model estimator, the seat logic,
+    gains matched under that noise);
     ``simulate("bif", **fvvha_gym.VARIANTS["fvvha_gym/ValveLift-v1"])`` runs
     ``-v1``'s. A metric a cycle could not measure is None. The trajectory holds ``time``, ``lift``, ``velocity``,
     ``p_b``, ``p_c``, ``p_d``, ``spool``, ``reference``, ``command`` and

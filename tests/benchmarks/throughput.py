@@ -130,8 +130,7 @@ def v3_against_v2(seconds: float) -> None:
     the spec's reward and cost terms (median of 7 alternating pairs)."""
     v2, v3 = "fvvha_gym/ValveLiftRandomized-v2", "fvvha_gym/ValveLiftRandomized-v3"
     ratios = [rust_vector(64, seconds / 2, env_id=v2) / rust_vector(64, seconds / 2, env_id=v3) for _ in range(7)]
-    print(f"
--v3 step at 64 copies: {statistics.median(ratios):.3f}x the -v2 step's time "
+    print(f"\n-v3 step at 64 copies: {statistics.median(ratios):.3f}x the -v2 step's time "
           f"(median of 7 alternating pairs, {min(ratios):.3f}-{max(ratios):.3f})")
 
 
