@@ -83,7 +83,7 @@ def v2_rows() -> dict[tuple[str, str], dict[str, object]]:
 
 def results_cell(row: dict[str, object]) -> str:
     """A report.json row as the results tables print it."""
-    return "{rms_error_mm:.2f} ({rms_error_mm_ci_low:.2f}-{rms_error_mm_ci_high:.2f}) / {seating_velocity_m_s:.2f} / {failure_rate:.2f}".format(**row)
+    return "{rms_error_mm:.2f} ({rms_error_mm_ci_low:.2f}-{rms_error_mm_ci_high:.2f}) / {seating_velocity_m_s:.2f} / {late_closing_ms_worst:.1f} / {spec_met_rate:.2f} / {failure_rate:.2f}".format(**row)
 
 
 def results_tables() -> tuple[Table, Table]:
@@ -216,20 +216,20 @@ def test_the_venv_sizes_are_the_makefile_s() -> None:
 def test_the_readme_episode_lengths_are_the_registered_ones() -> None:
     readme = tables(section(README, "## Environments"))[0]
     page = tables(section((ROOT / "docs" / "environments.md").read_text(), "## Ids"))[0]
-    listed = {row["id (`-v2`, `-v1` and `-v0`)"].strip("`"): row["max_episode_steps"] for row in page}
+    listed = {row["id (`-v3` to `-v0`)"].strip("`"): row["max_episode_steps"] for row in page}
     for row in readme:
-        env_id = row["id (`-v2`, `-v1`, `-v0`)"].strip("`")
+        env_id = row["id (`-v3` to `-v0`)"].strip("`")
         steps = int(row["steps per episode"])
         assert int(listed[env_id]) == steps, env_id
-        for version in ("v2", "v1", "v0"):
-            assert gym.spec(env_id.replace("-v2", f"-{version}")).max_episode_steps == steps, (env_id, version)
+        for version in ("v3", "v2", "v1", "v0"):
+            assert gym.spec(env_id.replace("-v3", f"-{version}")).max_episode_steps == steps, (env_id, version)
 
 
 def test_the_helpers_find_a_wrong_number() -> None:
     # The parsing these tests rest on: a changed cell or figure is seen.
-    text = "## A\n\n| controller | `paper` |\n|---|---|\n| bif | 0.53 (0.50-0.55) / 0.27 / 0.00 |\n\n## B\n\nBIF 1.90 mm\n"
+    text = "## A\n\n| controller | `paper` |\n|---|---|\n| bif | 0.53 (0.50-0.55) / 0.27 / 20.6 / 0.00 / 0.00 |\n\n## B\n\nBIF 1.90 mm\n"
     (table,) = tables(section(text, "## A"))
-    row = {"rms_error_mm": 0.5276, "rms_error_mm_ci_low": 0.5048, "rms_error_mm_ci_high": 0.5518, "seating_velocity_m_s": 0.2717, "failure_rate": 0.0}
+    row = {"rms_error_mm": 0.5276, "rms_error_mm_ci_low": 0.5048, "rms_error_mm_ci_high": 0.5518, "seating_velocity_m_s": 0.2717, "late_closing_ms_worst": 20.6, "spec_met_rate": 0.0, "failure_rate": 0.0}
     assert table[0]["`paper`"] == results_cell(row)
     assert table[0]["`paper`"] != results_cell({**row, "seating_velocity_m_s": 0.2817})
     assert "BIF" not in section(text, "## A") and one(r"BIF (\S+) mm", text, "text") == ("1.90",)
