@@ -206,14 +206,19 @@ def test_a_traced_episode_is_timed_by_its_own_sample_rate_and_decimation() -> No
 
 
 def test_episode_scores_skip_the_first_cycle_and_weight_by_duration() -> None:
-    def cycle(rpm: float, rms: float) -> dict[str, float]:
-        return {"rpm": rpm, "rms_error": rms, "max_abs_error": 2 * rms, "seating_velocity": rms * 100, "delay_deg": 1.0, "command_rms": 5.0}
+    def cycle(rpm: float, rms: float, late_ms: float | None = 5.0, spec_met: bool = False) -> dict[str, float | None]:
+        return {
+            "rpm": rpm, "rms_error": rms, "max_abs_error": 2 * rms, "seating_velocity": rms * 100, "delay_deg": 1.0, "command_rms": 5.0,
+            "late_closing_ms": late_ms, "late_closing_deg": None if late_ms is None else late_ms * 7.2, "bounce_mm": rms, "spec_met": spec_met,
+        }
 
-    result = score([cycle(1200, 1.0), cycle(1200, 1e-3), cycle(120, 2e-3)], False, None)
+    result = score([cycle(1200, 1.0, 90.0), cycle(1200, 1e-3, None, True), cycle(120, 2e-3)], False, None)
     weights = np.array([0.1, 1.0]) / 1.1
     assert result.rms_error_mm == pytest.approx(np.sqrt(weights @ np.array([1e-3, 2e-3]) ** 2) * 1e3)
     assert result.max_abs_error_mm == pytest.approx(4.0)
     assert result.seating_velocity_m_s == pytest.approx(0.2)
+    # The spec over the scored cycles: the worst late closing of those that closed, the share that met it.
+    assert (result.late_closing_ms, result.late_closing_deg, result.bounce_mm, result.spec_met_share) == (5.0, 36.0, 2e-3, 0.5)
     assert np.isnan(score([cycle(1200, 1.0)], True, "lift_error").rms_error_mm)
 
 
