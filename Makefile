@@ -94,15 +94,18 @@ test-rust:
 	$(CARGO) test --workspace --locked
 
 # On every core (pytest-xdist), a test file per worker so module fixtures are built once;
-# the 25 slowest tests are listed at the end.
+# the 25 slowest tests are listed at the end. A worker per core, each on one
+# thread (the vector env's pool, torch, BLAS): more threads than cores only
+# contend (tests that need a pool of their own pass `num_threads`).
+ONE_THREAD := RAYON_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 test-python: develop
-	$(PY) -m pytest -q -n auto --dist loadfile --durations=25
+	$(ONE_THREAD) $(PY) -m pytest -q -n auto --dist loadfile --durations=25
 
 # For the edit loop, about 1.5 min once built: the Rust unit tests and the Python
 # tests not marked slow (CI runs everything: `make test`).
 test-quick: develop
 	$(CARGO) test --workspace --locked --lib
-	$(PY) -m pytest -q -n auto --dist loadfile -m "not slow"
+	$(ONE_THREAD) $(PY) -m pytest -q -n auto --dist loadfile -m "not slow"
 
 # A long run of the fuzz suites that `make test` runs briefly: the Rust
 # property suite (proptest over arbitrary bytes; cargo-fuzz would need a nightly

@@ -77,14 +77,28 @@ FAILED = 100.0
 class Settings:
     """The search's settings, stored with the scores."""
 
+    #: The profile's knots: the fine stage's.
     knots: int = 50
-    #: Evaluations per scenario, over all restarts.
+    #: The coarse stage's knots; its best profile, resampled to `knots`,
+    #: starts the fine stage (coarse to fine, as a mesh is refined).
+    coarse_knots: int = 25
+    #: Evaluations of the coarse stage, over all its restarts.
+    coarse_evaluations: int = 4000
+    #: Evaluations of the fine stage (and of the resolution check's stage).
     max_evaluations: int = 8000
-    #: At 120 r/min a cycle has ten times the ticks: fewer evaluations.
-    max_evaluations_slow: int = 2400
+    #: At 120 r/min a cycle has ten times the ticks: this share of the evaluations.
+    slow_share: float = 0.3
     restarts: int = 2
     sigma0: float = 0.2
+    #: The initial step of a stage that starts from a coarser stage's profile.
+    refine_sigma0: float = 0.1
     seed: int = 1
+    #: Levenberg-Marquardt iterations of the polish, and their stop: a
+    #: relative improvement below `polish_tolerance`.
+    polish_iterations: int = 30
+    polish_tolerance: float = 1e-3
+    #: The finite-difference step of the polish's Jacobian [valve units per knot].
+    polish_step: float = 0.02
 
 
 @dataclass
@@ -154,6 +168,7 @@ class Profiles:
         nodes = np.linspace(low, high, knots + 2)
         self.weights = np.stack([np.interp(crank, nodes, np.eye(knots + 2)[j]) for j in range(1, knots + 1)], axis=1)
         self.steps = steps
+        self.steps_per_cycle = steps // cycles
 
     def env(self, n: int) -> ValveLiftVectorEnv:
         if n not in self.envs:
@@ -162,6 +177,11 @@ class Profiles:
 
     def run(self, profiles: np.ndarray, seed: int = 0) -> list[Cycles]:
         """Each row of `profiles` (knots values in [-1, 1]) on a copy of its own."""
+        return self.run_with_errors(profiles, seed)[0]
+
+    def run_with_errors(self, profiles: np.ndarray, seed: int = 0) -> tuple[list[Cycles], np.ndarray]:
+        """:meth:`run`, and each copy's lift error at the end of every step
+        of the scored cycles [mm] (one row per copy)."""
         n = len(profiles)
         env = self.env(n)
         env.reset(seed=[seed] * n)
@@ -169,8 +189,12 @@ class Profiles:
         cycles: list[list[dict[str, Any]]] = [[] for _ in range(n)]
         terminated = np.zeros(n, bool)
         done = np.zeros(n, bool)
+        first_scored = self.steps - self.scored * self.steps_per_cycle
+        errors = np.zeros((n, self.steps - first_scored))
         for step in range(self.steps):
             _, _, term, trunc, info = env.step(actions[:, step : step + 1])
+            if step >= first_scored:
+                errors[:, step - first_scored] = (info["lift"] - info["reference"]) * 1e3
             if "cycle" in info:
                 metrics = info["cycle"]
                 for i in np.flatnonzero(info["_cycle"] & ~done):
@@ -179,7 +203,7 @@ class Profiles:
             done |= term | trunc
             if done.all():
                 break
-        return [Cycles.of(c[-self.scored :], bool(terminated[i]) or len(c) < self.scored) for i, c in enumerate(cycles)]
+        return [Cycles.of(c[-self.scored :], bool(terminated[i]) or len(c) < self.scored) for i, c in enumerate(cycles)], errors
 
 
 @dataclass
@@ -208,17 +232,28 @@ class _Best:
     evaluations: int = 0
 
 
-def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Search, Cycles]:
-    """The CMA-ES search of scenario `name` on ideal sensors; with BIF's cycles there."""
+def resampled(profile: Sequence[float], knots: int) -> np.ndarray:
+    """`profile` resampled to `knots` values over the same window: the same
+    piecewise-linear curve (0 at both ends) read at the new knots."""
+    coarse = np.linspace(0.0, 1.0, len(profile) + 2)
+    fine = np.linspace(0.0, 1.0, knots + 2)
+    return np.interp(fine, coarse, np.concatenate([[0.0], profile, [0.0]]))[1:-1]
+
+
+def search(name: str, settings: Settings, knots: int, evaluations: int, start: Sequence[float] | None = None) -> tuple[Search, Cycles]:
+    """One CMA-ES stage of scenario `name` on ideal sensors, from `start`
+    (resampled to `knots`; BIF alone if None); with BIF's cycles there."""
     import cma
 
     started = time.perf_counter()
-    knots = knots or settings.knots
     scenario = SCENARIOS[name]
     profiles = Profiles(scenario, knots, None, SEARCH_CYCLES, SEARCH_SCORED)
     bif = profiles.run(np.zeros((1, knots)))[0]
-    budget = settings.max_evaluations_slow if scenario["engine_speed_rpm"] < 600.0 else settings.max_evaluations
-    state = _Best(profile=np.zeros(knots))
+    if scenario["engine_speed_rpm"] < 600.0:
+        evaluations = int(evaluations * settings.slow_share)
+    x0 = np.zeros(knots) if start is None else resampled(start, knots)
+    state = _Best(profile=x0.copy(), objective=objective(profiles.run(x0[None])[0], bif), evaluations=1)
+    sigma0 = settings.sigma0 if start is None else settings.refine_sigma0
 
     def batch(candidates: list[np.ndarray]) -> list[float]:
         results = profiles.run(np.asarray(candidates))
@@ -237,16 +272,15 @@ def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Sea
     runs = settings.restarts + 1
     shares = [2**k for k in range(runs)]
     for k, share in enumerate(shares):
-        x0 = state.profile.copy()
         options = {
             "bounds": [-1.0, 1.0],
             "seed": settings.seed + k,
             "verbose": -9,
             "popsize": (4 + int(3 * math.log(knots))) * share,
-            "maxfevals": budget * share // sum(shares),
+            "maxfevals": evaluations * share // sum(shares),
             "tolfun": 1e-5,
         }
-        es = cma.CMAEvolutionStrategy(x0, settings.sigma0, options)
+        es = cma.CMAEvolutionStrategy(state.profile.copy(), sigma0, options)
         restarts_at.append(state.evaluations)
         while not es.stop():
             candidates = es.ask()
@@ -255,6 +289,69 @@ def search(name: str, settings: Settings, knots: int | None = None) -> tuple[Sea
     result = Search(name, knots, profiles.window_deg, state.evaluations, state.objective, [float(v) for v in state.profile], convergence, restarts_at)
     result.wall_time_s = time.perf_counter() - started
     return result, bif
+
+
+def polish(name: str, settings: Settings, start: Sequence[float]) -> tuple[Search, Cycles]:
+    """Levenberg-Marquardt from `start` on ideal sensors, the resolution
+    check's local refinement: the scored cycles' lift errors are nearly
+    linear in the profile, so their Jacobian (one copy per knot, a finite
+    difference of `polish_step`) gives Gauss-Newton steps toward the nearest
+    optimum at these knots. Each iteration tries four dampings in one
+    vector-env call and keeps the best, if it lowers the search's
+    :func:`objective` (RMS plus the spec's penalties)."""
+    started = time.perf_counter()
+    knots = len(start)
+    profiles = Profiles(SCENARIOS[name], knots, None, SEARCH_CYCLES, SEARCH_SCORED)
+    bif = profiles.run(np.zeros((1, knots)))[0]
+    profile = np.asarray(start, dtype=float).copy()
+    results, errors = profiles.run_with_errors(profile[None])
+    best, error, evaluations = objective(results[0], bif), errors[0], 1
+    convergence = [(evaluations, round(best, 6))]
+    damping = 1e-2
+    for _ in range(settings.polish_iterations):
+        step = np.where(profile + settings.polish_step <= 1.0, settings.polish_step, -settings.polish_step)
+        _, probed = profiles.run_with_errors(profile[None] + np.diag(step))
+        jacobian = ((probed - error[None]) / step[:, None]).T
+        normal, gradient = jacobian.T @ jacobian, jacobian.T @ error
+        # Knots at a bound that the step would push beyond it stay there
+        # (an active set); the step is solved for the others.
+        free = ~(((profile >= 1.0) & (gradient < 0.0)) | ((profile <= -1.0) & (gradient > 0.0)))
+        normal_free, gradient_free = normal[np.ix_(free, free)], gradient[free]
+        scale = np.diag(normal_free) + 1e-9 * np.trace(normal_free) / max(1, free.sum())
+        dampings = damping * np.array([0.1, 1.0, 10.0, 100.0])
+
+        def stepped(d: float) -> np.ndarray:
+            moved = profile.copy()
+            moved[free] -= np.linalg.solve(normal_free + d * np.diag(scale), gradient_free)
+            return np.clip(moved, -1.0, 1.0)
+
+        candidates = np.stack([stepped(d) for d in dampings])
+        results, tried = profiles.run_with_errors(candidates)
+        evaluations += knots + len(candidates)
+        values = [objective(r, bif) for r in results]
+        k = int(np.argmin(values))
+        if values[k] >= best:
+            # No damping tried lowers the objective: try stronger ones, or stop.
+            damping *= 1e3
+            convergence.append((evaluations, round(best, 6)))
+            if damping > 1e4:
+                break
+            continue
+        improvement = (best - values[k]) / best
+        best, profile, error, damping = values[k], candidates[k], tried[k], dampings[k]
+        convergence.append((evaluations, round(best, 6)))
+        if improvement < settings.polish_tolerance:
+            break
+    result = Search(name, knots, profiles.window_deg, evaluations, best, [float(v) for v in profile], convergence, [0])
+    result.wall_time_s = time.perf_counter() - started
+    return result, bif
+
+
+def staged_search(name: str, settings: Settings) -> dict[str, Search]:
+    """The coarse CMA-ES stage from BIF, then the fine one from its best profile."""
+    coarse, _ = search(name, settings, settings.coarse_knots, settings.coarse_evaluations)
+    fine, _ = search(name, settings, settings.knots, settings.max_evaluations, start=coarse.profile)
+    return {"coarse": coarse, "fine": fine}
 
 
 def score(name: str, profile: Sequence[float], sensor_noise: Any) -> tuple[Cycles, Cycles]:
@@ -281,29 +378,46 @@ def score(name: str, profile: Sequence[float], sensor_noise: Any) -> tuple[Cycle
     return merged(0), merged(1)
 
 
-def scenario_entry(name: str, settings: Settings, resolution_check: bool) -> dict[str, Any]:
-    """The search, its scores with ideal and with the id's sensors, and (if
-    asked) the RMS that twice the knots reach."""
-    found, _ = search(name, settings)
+def scenario_entry(name: str, settings: Settings, resolution_check: bool, resumed: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The staged search (its stages taken from `resumed`, an entry of an
+    earlier run with the same settings, if given), the scores of its profile
+    with ideal and with the id's sensors, and (if asked) the resolution check."""
+    if resumed is None:
+        stages = {stage: asdict(found) for stage, found in staged_search(name, settings).items()}
+    else:
+        stages = {stage: resumed["stages"][stage] for stage in ("coarse", "fine")}
+    profile = stages["fine"]["profile"]
     sensors = fvvha_gym.VARIANTS[ENV_ID]["sensor_noise"]
-    ideal_oracle, ideal_bif = score(name, found.profile, None)
-    noisy_oracle, noisy_bif = score(name, found.profile, sensors)
+    ideal_oracle, ideal_bif = score(name, profile, None)
+    noisy_oracle, noisy_bif = score(name, profile, sensors)
     entry: dict[str, Any] = {
         "kwargs": SCENARIOS[name],
-        "search": asdict(found),
+        "profile": profile,
+        "stages": stages,
         "ideal_sensors": {"bif": asdict(ideal_bif), "oracle": asdict(ideal_oracle)},
         "id_sensors": {"bif": asdict(noisy_bif), "oracle": asdict(noisy_oracle)},
     }
     if resolution_check:
-        doubled, _ = search(name, settings, knots=2 * settings.knots)
-        doubled_ideal, _ = score(name, doubled.profile, None)
-        entry["doubled_knots"] = {"search": asdict(doubled), "ideal_sensors_rms_mm": doubled_ideal.rms_mm}
+        entry["resolution"] = resolution(name, settings, profile)
     return entry
 
 
-def _run(job: tuple[str, Settings, bool]) -> tuple[str, dict[str, Any]]:
-    name, settings, check = job
-    return name, scenario_entry(name, settings, check)
+def resolution(name: str, settings: Settings, profile: Sequence[float]) -> dict[str, Any]:
+    """Refined as a mesh is: the profile found, polished at its own knots
+    and, from the same curve, at twice the knots (2k + 1, so that the old
+    knots stay knots). If the two polished objectives differ by little, the
+    knots resolve what the profile needs; what the fine stage's budget
+    leaves is a matter of search, not of resolution."""
+    polished = {}
+    for key, knots in (("polished", len(profile)), ("doubled_polished", 2 * len(profile) + 1)):
+        found, _ = polish(name, settings, resampled(profile, knots))
+        polished[key] = {"search": asdict(found), "ideal_sensors_rms_mm": score(name, found.profile, None)[0].rms_mm}
+    return polished
+
+
+def _run(job: tuple[str, Settings, bool, dict[str, Any] | None]) -> tuple[str, dict[str, Any]]:
+    name, settings, check, resumed = job
+    return name, scenario_entry(name, settings, check, resumed)
 
 
 def markdown(scores: dict[str, Any]) -> str:
@@ -322,17 +436,26 @@ def markdown(scores: dict[str, Any]) -> str:
         )
     lines += [
         "",
-        "| scenario | evaluations | runs (restarts + 1) | best objective after each run | doubled knots: ideal-sensor RMS mm (change) |",
-        "|---|---:|---:|---|---|",
+        "| scenario | evaluations: coarse + fine | best objective after each CMA-ES run: coarse / fine | resolution: the objective polished at k / at 2k + 1 knots (change); ideal-sensor RMS mm of cycles 4-6 |",
+        "|---|---:|---|---|",
     ]
-    for name, entry in scores["scenarios"].items():
-        search = entry["search"]
+
+    def after_each_run(search: dict[str, Any]) -> str:
         starts = search["restarts_at"][1:] + [search["evaluations"] + 1]
-        after_run = [next(best for evaluations, best in reversed(search["convergence"]) if evaluations <= start) for start in starts]
-        doubled = entry.get("doubled_knots")
-        single = entry["ideal_sensors"]["oracle"]["rms_mm"]
-        change = "-" if doubled is None else f"{doubled['ideal_sensors_rms_mm']:.3f} ({100 * (doubled['ideal_sensors_rms_mm'] / single - 1):+.0f} %)"
-        lines.append(f"| {name} | {search['evaluations']} | {len(search['restarts_at'])} | {' / '.join(f'{b:.3f}' for b in after_run)} | {change} |")
+        return " / ".join(f"{next(best for evaluations, best in reversed(search['convergence']) if evaluations <= start):.3f}" for start in starts)
+
+    for name, entry in scores["scenarios"].items():
+        coarse, fine = entry["stages"]["coarse"], entry["stages"]["fine"]
+        check = entry.get("resolution")
+        change = "-"
+        if check is not None:
+            single, doubled = (check[key]["search"]["best_objective"] for key in ("polished", "doubled_polished"))
+            later = " / ".join(f"{check[key]['ideal_sensors_rms_mm']:.3f}" for key in ("polished", "doubled_polished"))
+            change = f"{single:.3f} / {doubled:.3f} ({100 * (doubled / single - 1):+.1f} %); {later}"
+        lines.append(
+            f"| {name} | {coarse['evaluations']} + {fine['evaluations']} | "
+            f"{after_each_run(coarse)} ({coarse['knots']} knots) / {after_each_run(fine)} ({fine['knots']} knots) | {change} |"
+        )
     return "\n".join(lines)
 
 
@@ -341,7 +464,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--output", type=Path, required=True, help="the JSON file of the scores (the package's: envs/fvvha_gym/reference_scores.json)")
     p.add_argument("--tables", action="store_true", help="print the docs' tables of the --output file, and search nothing")
     p.add_argument("--scenarios", nargs="*", default=list(SCENARIOS), choices=list(SCENARIOS))
-    p.add_argument("--resolution-check", nargs="*", default=["case1-12mm", "case1-8mm"], help="scenarios searched again with twice the knots")
+    p.add_argument("--resolution-check", nargs="*", default=["case1-12mm", "case1-10mm", "case1-8mm", "case1-5mm", "case2"], help="scenarios whose profile is polished at its knots and at twice as many")
+    p.add_argument("--resume", type=Path, help="an earlier run's file with the same settings: its CMA-ES stages are kept, the rest runs again")
     p.add_argument("--workers", type=int, default=2)
     for name, default in asdict(Settings()).items():
         p.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
@@ -351,7 +475,13 @@ def main(argv: Sequence[str] | None = None) -> None:
         return
     settings = Settings(**{name: getattr(args, name) for name in asdict(Settings())})
     started = time.perf_counter()
-    jobs = [(name, settings, name in args.resolution_check) for name in args.scenarios]
+    earlier: dict[str, Any] = {"scenarios": {}, "procedure": {"wall_time_s": 0.0}}
+    if args.resume is not None:
+        earlier = json.loads(args.resume.read_text())
+        cma_settings = {k: v for k, v in asdict(settings).items() if not k.startswith("polish")}
+        if {k: earlier["procedure"]["settings"].get(k) for k in cma_settings} != cma_settings:
+            raise SystemExit(f"--resume {args.resume}: its CMA-ES settings differ from these; run without --resume")
+    jobs = [(name, settings, name in args.resolution_check, earlier["scenarios"].get(name)) for name in args.scenarios]
     # The slowest jobs first, so that two workers finish together.
     jobs.sort(key=lambda job: (SCENARIOS[job[0]]["engine_speed_rpm"], not job[2]))
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
@@ -365,7 +495,9 @@ def main(argv: Sequence[str] | None = None) -> None:
             "search": {"cycles": SEARCH_CYCLES, "scored": SEARCH_SCORED, "sensors": "ideal"},
             "score": {"cycles": SCORE_CYCLES, "scored": SCORE_SCORED, "seeds": list(SCORE_SEEDS)},
             "workers": args.workers,
-            "wall_time_s": round(time.perf_counter() - started, 1),
+            # A resumed run adds the earlier run's whole wall time.
+            "wall_time_s": round(time.perf_counter() - started + earlier["procedure"]["wall_time_s"], 1),
+            "resumed": args.resume is not None,
             "fvvha_gym": fvvha_gym.__version__,
         },
         "scenarios": {name: entries[name] for name in args.scenarios},

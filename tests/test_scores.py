@@ -123,10 +123,23 @@ def test_the_whole_procedure_took_at_most_an_hour_on_two_cores() -> None:
     assert procedure["workers"] == 2 and procedure["wall_time_s"] <= 3600.0
 
 
-def test_a_short_search_runs_and_improves_on_bif() -> None:
-    found, bif = oracle.search("case1-5mm", oracle.Settings(knots=6, max_evaluations=40, restarts=1, sigma0=0.1))
-    assert found.evaluations >= 20 and len(found.profile) == 6 and found.restarts_at[0] == 0
-    assert found.best_objective <= oracle.objective(bif, bif) and found.convergence[-1][1] == pytest.approx(found.best_objective, abs=1e-6)
+def test_a_short_staged_search_runs_and_improves_on_bif() -> None:
+    settings = oracle.Settings(knots=6, coarse_knots=3, coarse_evaluations=24, max_evaluations=40, restarts=1, sigma0=0.1)
+    coarse, fine = oracle.staged_search("case1-5mm", settings)
+    _, bif = oracle.search("case1-5mm", settings, 6, 0)
+    assert len(coarse.profile) == 3 and len(fine.profile) == 6 and fine.evaluations >= 20 and fine.restarts_at[0] == 1
+    # The fine stage starts from the coarse stage's best profile, so it can only be as good or better.
+    assert fine.best_objective <= coarse.best_objective <= oracle.objective(bif, bif)
+    assert fine.convergence[-1][1] == pytest.approx(fine.best_objective, abs=1e-6)
+
+
+def test_resampling_keeps_the_piecewise_linear_curve() -> None:
+    coarse = np.array([0.2, -0.4, 0.6])
+    fine = oracle.resampled(coarse, 7)
+    # Every other fine knot is a coarse one; those between lie on its segments.
+    assert fine[1::2] == pytest.approx(coarse)
+    assert fine[0::2] == pytest.approx([0.1, -0.1, 0.1, 0.3])
+    assert oracle.resampled(fine, 3) == pytest.approx(coarse)
 
 
 def test_the_environments_page_has_the_file_s_tables() -> None:
