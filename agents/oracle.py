@@ -16,10 +16,14 @@ The search runs on the true plant with ideal sensors (deterministic), over
 the profile pays only once the cycle repeats. It minimizes the mean RMS
 lift error of those cycles under the valve-event spec measured against
 BIF's own cycles: hardest landing at most BIF's + 0.05 m/s, late closing at
-most BIF's, bounce at most BIF's + 0.02 mm (each excess is penalized).
-IPOP-CMA-ES (the ``cma`` package; each restart doubles the population and
-starts from the best profile so far) evaluates each generation in one
-vector-env call.
+most BIF's, bounce at most BIF's + 0.02 mm (each excess is penalized). It
+goes from coarse to fine: IPOP-CMA-ES (the ``cma`` package; each restart
+doubles the population and starts from the best profile so far; each
+generation one vector-env call) over ``coarse_knots`` from BIF alone, then
+over ``knots`` from that profile. The resolution check polishes the
+profile (Levenberg-Marquardt, :func:`polish`) at its knots and at twice as
+many: a small difference means the knots resolve the profile.
+``--resume`` keeps an earlier file's CMA-ES stages and runs the rest again.
 
 The best profile is then scored with the id's own sensors over
 ``SCORE_SEEDS`` noise seeds (``SCORE_CYCLES`` cycles, the last
@@ -291,7 +295,7 @@ def search(name: str, settings: Settings, knots: int, evaluations: int, start: S
     return result, bif
 
 
-def polish(name: str, settings: Settings, start: Sequence[float]) -> tuple[Search, Cycles]:
+def polish(name: str, settings: Settings, start: Sequence[float] | np.ndarray) -> tuple[Search, Cycles]:
     """Levenberg-Marquardt from `start` on ideal sensors, the resolution
     check's local refinement: the scored cycles' lift errors are nearly
     linear in the profile, so their Jacobian (one copy per knot, a finite

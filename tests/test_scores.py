@@ -65,7 +65,7 @@ def test_what_has_no_score_is_refused_by_name(call, field: str) -> None:
 def test_the_stored_profile_and_bif_give_the_stored_ideal_sensor_scores_when_run_again() -> None:
     # Ideal sensors are deterministic: the same profile gives the same cycles.
     stored = STORED["case1-12mm"]
-    profile, bif = oracle.score("case1-12mm", stored["search"]["profile"], None)
+    profile, bif = oracle.score("case1-12mm", stored["profile"], None)
     assert profile.rms_mm == pytest.approx(stored["ideal_sensors"]["oracle"]["rms_mm"], rel=1e-12)
     assert bif.rms_mm == pytest.approx(stored["ideal_sensors"]["bif"]["rms_mm"], rel=1e-12)
 
@@ -73,7 +73,7 @@ def test_the_stored_profile_and_bif_give_the_stored_ideal_sensor_scores_when_run
 @pytest.mark.slow
 def test_the_id_sensor_scores_are_what_the_stored_profile_gives_when_run_again() -> None:
     stored = STORED["case1-12mm"]
-    profile, bif = oracle.score("case1-12mm", stored["search"]["profile"], fvvha_gym.VARIANTS[oracle.ENV_ID]["sensor_noise"])
+    profile, bif = oracle.score("case1-12mm", stored["profile"], fvvha_gym.VARIANTS[oracle.ENV_ID]["sensor_noise"])
     assert profile.rms_mm == pytest.approx(stored["id_sensors"]["oracle"]["rms_mm"], rel=1e-12)
     assert bif.rms_mm == pytest.approx(stored["id_sensors"]["bif"]["rms_mm"], rel=1e-12)
 
@@ -89,24 +89,26 @@ def spec_violations(oracle_score: dict, bif_score: dict) -> list[str]:
 
 
 def test_the_oracle_tracks_better_than_bif_and_keeps_the_spec_where_the_docs_say() -> None:
-    # Searched on cycles 3-4, scored on cycles 4-6: on ideal sensors one
-    # profile (friction-x1.5) lands harder in the later cycles; with the id's
-    # sensors two more break the spec (docs/environments.md lists them).
+    # Searched on cycles 3-4, scored on cycles 4-6: on ideal sensors two
+    # profiles break the spec in the later cycles; with the id's sensors two
+    # land harder than BIF allows (docs/environments.md lists them).
     ideal = {name: spec_violations(e["oracle_ideal_sensors"], e["bif_ideal_sensors"]) for name, e in SCORES.items()}
     noisy = {name: spec_violations(e["oracle"], e["bif"]) for name, e in SCORES.items()}
-    assert {name: v for name, v in ideal.items() if v} == {"friction-x1.5": ["landing"]}
-    assert {name: v for name, v in noisy.items() if v} == {"case1-10mm": ["landing", "late closing"], "case2": ["landing"], "friction-x1.5": ["landing"]}
+    assert {name: v for name, v in ideal.items() if v} == {"case1-5mm": ["landing"], "moving-mass+20%": ["late closing"]}
+    assert {name: v for name, v in noisy.items() if v} == {"case1-5mm": ["landing"], "friction-x1.5": ["landing"]}
     for name, entry in SCORES.items():
         assert entry["oracle"]["rms_mm"] < entry["bif"]["rms_mm"] and entry["oracle_ideal_sensors"]["rms_mm"] < entry["bif_ideal_sensors"]["rms_mm"], name
 
 
-def test_doubling_the_knots_changes_the_rms_at_12_mm_by_less_than_10_percent() -> None:
-    # At 8 mm the 100-knot search found a far better profile than the 50-knot
-    # one (docs/environments.md says so): there the score is a weak bound.
-    assert {"case1-12mm", "case1-8mm"} <= {name for name, entry in STORED.items() if "doubled_knots" in entry}
-    entry = STORED["case1-12mm"]
-    single, doubled = entry["ideal_sensors"]["oracle"]["rms_mm"], entry["doubled_knots"]["ideal_sensors_rms_mm"]
-    assert abs(doubled - single) < 0.1 * single, (single, doubled)
+def test_twice_the_knots_changes_the_polished_objective_by_less_than_10_percent() -> None:
+    checked = {name: entry["resolution"] for name, entry in STORED.items() if "resolution" in entry}
+    assert set(checked) == {"case1-12mm", "case1-10mm", "case1-8mm", "case1-5mm", "case2"}
+    for name, check in checked.items():
+        single, doubled = (check[key]["search"] for key in ("polished", "doubled_polished"))
+        assert (single["knots"], doubled["knots"]) == (50, 101), name
+        assert abs(doubled["best_objective"] - single["best_objective"]) < 0.1 * single["best_objective"], name
+        # Both polishes start from the shipped profile's curve.
+        assert single["convergence"][0][1] == pytest.approx(doubled["convergence"][0][1], rel=1e-9), name
 
 
 def test_the_oracle_reaches_its_targets_at_1200_and_120_r_min() -> None:
@@ -125,12 +127,37 @@ def test_the_whole_procedure_took_at_most_an_hour_on_two_cores() -> None:
 
 def test_a_short_staged_search_runs_and_improves_on_bif() -> None:
     settings = oracle.Settings(knots=6, coarse_knots=3, coarse_evaluations=24, max_evaluations=40, restarts=1, sigma0=0.1)
-    coarse, fine = oracle.staged_search("case1-5mm", settings)
+    stages = oracle.staged_search("case1-5mm", settings)
+    coarse, fine = stages["coarse"], stages["fine"]
     _, bif = oracle.search("case1-5mm", settings, 6, 0)
     assert len(coarse.profile) == 3 and len(fine.profile) == 6 and fine.evaluations >= 20 and fine.restarts_at[0] == 1
     # The fine stage starts from the coarse stage's best profile, so it can only be as good or better.
     assert fine.best_objective <= coarse.best_objective <= oracle.objective(bif, bif)
     assert fine.convergence[-1][1] == pytest.approx(fine.best_objective, abs=1e-6)
+
+
+def test_the_polish_never_ends_worse_than_it_starts() -> None:
+    settings = oracle.Settings(polish_iterations=2)
+    start = np.zeros(6)
+    polished, bif = oracle.polish("case1-5mm", settings, start)
+    assert polished.convergence[0][1] == pytest.approx(oracle.objective(bif, bif), abs=1e-6)
+    assert polished.best_objective <= polished.convergence[0][1] and polished.evaluations >= 1 + 6 + 4
+    assert all(-1.0 <= v <= 1.0 for v in polished.profile)
+
+
+def test_a_resumed_run_keeps_the_earlier_stages_and_refuses_other_settings(tmp_path: Path) -> None:
+    import json
+
+    earlier = tmp_path / "earlier.json"
+    earlier.write_text(json.dumps(fvvha_gym.scores._scores()))
+    with pytest.raises(SystemExit, match="settings differ"):
+        oracle.main(["--output", str(tmp_path / "out.json"), "--resume", str(earlier), "--knots", "20", "--scenarios", "case1-12mm"])
+    out = tmp_path / "out.json"
+    oracle.main(["--output", str(out), "--resume", str(earlier), "--scenarios", "case1-12mm", "--resolution-check", "--workers", "1"])
+    resumed = json.loads(out.read_text())
+    assert resumed["scenarios"]["case1-12mm"]["stages"] == STORED["case1-12mm"]["stages"]
+    assert resumed["scenarios"]["case1-12mm"]["ideal_sensors"] == STORED["case1-12mm"]["ideal_sensors"]
+    assert resumed["procedure"]["resumed"] and resumed["procedure"]["wall_time_s"] > fvvha_gym.reference_procedure()["wall_time_s"]
 
 
 def test_resampling_keeps_the_piecewise_linear_curve() -> None:
