@@ -61,7 +61,9 @@ run:
 # the CPU attempt.
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 # `setup` runs once (again when pyproject.toml changes; `rm $(SETUP_STAMP)` forces it);
-# after it `develop` keeps the installed package current with the sources.
+# after it `develop` keeps the installed package current with the sources. It builds
+# the core with the edit loop's profile (python-dev: optimized, no LTO), whose
+# artifacts `develop` then reuses; `pip install .` alone builds the release profile.
 SETUP_STAMP := $(VENV)/.setup-done
 BUILD_STAMP := $(VENV)/.build-current
 setup: $(SETUP_STAMP)
@@ -72,8 +74,8 @@ $(SETUP_STAMP): pyproject.toml
 	@echo "== setup 2/3: torch, CPU-only build from $(TORCH_INDEX) (about 1 min; nothing to do if torch is installed)"
 	@$(PY) -c "import torch" 2>/dev/null || { test -n "$(TORCH_INDEX)" && $(PY) -m pip install --retries 1 --timeout 20 --index-url $(TORCH_INDEX) torch; } \
 		|| echo "== setup 2/3: $(TORCH_INDEX) cannot be reached: step 3 installs PyPI's default torch with its CUDA libraries (about 3 GB more)"
-	@echo "== setup 3/3: fvvha-gym with its train, test and sweep (Ray Tune, about 1 min more) extras (about 5 min the first time: downloads, then the Rust core's release build; 1-2 min after)"
-	$(PY) -m pip install ".[train,test,sweep]"
+	@echo "== setup 3/3: fvvha-gym with its train, test and sweep (Ray Tune, about 1 min more) extras (about 5 min the first time: downloads, then the Rust core's python-dev build; 1-2 min after)"
+	MATURIN_PEP517_ARGS="--profile python-dev" $(PY) -m pip install ".[train,test,sweep]"
 	@touch $(BUILD_STAMP) $@
 	@echo "== setup done: $$(du -sh $(VENV) | cut -f1) in $(VENV)"
 
