@@ -236,3 +236,16 @@ def test_the_helpers_find_a_wrong_number() -> None:
     assert agrees("1.5", 1.51) and agrees("3.4", 3.35) and not agrees("1.5", 1.62)
     with pytest.raises(AssertionError):
         one(r"(\d) mm", "1 mm and 2 mm", "two numbers")
+
+
+def test_the_normalized_scores_quoted_are_the_report_s() -> None:
+    # The report's scores follow the shipped reference scores: a new oracle
+    # needs a new report, and the pages quote what it gives.
+    rows = v2_rows()
+    score = lambda name: round(float(rows[(name, "paper")]["normalized_score"]))  # type: ignore[arg-type]  # noqa: E731
+    page = (ROOT / "docs" / "agents-results.md").read_text()
+    quoted = one(r"`residual` (-?\d+), `gains` (-?\d+), `residual-ilc` (-?\d+), `residual-scale2` (-?\d+); BIF\+ILC (-?\d+), PID (-?\d+)\. BIF itself scores (-?\d+)", page, "normalized scores")
+    assert tuple(int(q) for q in quoted) == tuple(score(n) for n in ("residual", "gains", "residual-ilc", "residual-scale2", "bif+ilc", "pid", "bif"))
+    learned = [score(n) for n in ("residual", "gains", "residual-ilc", "residual-scale2")]
+    low, high = one(r"normalized scores are (-?\d+) to (-?\d+) \(0 = BIF", README, "README normalized scores")
+    assert (int(low), int(high)) == (min(learned[:3]), max(learned[:3]))
