@@ -70,13 +70,16 @@ residual-scale2:
 
 # The -v3 benchmark's check (docs/agents-results.md): the residual
 # configuration's settings on the -v3 reward, observation and cost, with a
-# budget that BIF itself meets and a bounded multiplier. BIF's cost on this
-# training distribution is 1.00 per cycle (1 024 cycles of 512 episodes,
-# nominal_share 0.3; tests/test_v3.py measures 256 of them again), almost all
-# of it late closing; the budget is that. The multiplier stops at 100: the cost (about 1 a cycle)
-# then weighs as much as BIF's tracking term (about 100 a cycle).
+# budget that BIF itself meets and a bounded multiplier. The constraint bounds
+# the landing part of the cost alone (late closing is the reward's closing
+# term): on the whole cost, its late-closing part paid for hard landings.
+# BIF's landing part on this training distribution is 0.155 per cycle (512
+# cycles of 256 episodes, nominal_share 0.3; tests/test_v3.py measures it);
+# the budget is 0.16. The multiplier stops at 100: a landing with BIF's
+# excess then costs 15, a hover through the rest of a 1200 r/min cycle 270.
 _spec_constraint: &spec_constraint
-  budget: 1.0
+  part: cost_landing
+  budget: 0.16
   learning_rate: 20.0
   update_every: 10000
   multiplier: 0.0

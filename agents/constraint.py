@@ -27,6 +27,15 @@ BIF's 0.15 at 12 mm) drove the multiplier without bound, until never landing
 (hovering above the seat for the rest of the cycle) was the cheapest policy.
 With late closing in the cost a hover costs more, not less, and
 ``max_multiplier`` caps the cost's weight.
+
+A constraint on the whole cost lets one part pay for another: with a
+multiplier of 90 on ``-v3``'s cost, a ms of late closing cost the agent 6.5
+on top of the reward's closing term, and it closed early by slamming the
+valve onto its seat (0.56-1.11 m/s). ``part`` bounds one part alone: the
+landing, with late closing left to the reward's closing term. Capped, the
+multiplier cannot make a hover pay: at ``max_multiplier`` = 100 a landing
+with BIF's excess (0.15 m/s) costs 15, a hover through the rest of a 1200
+r/min cycle 270 in closing term.
 """
 
 from __future__ import annotations
@@ -42,6 +51,10 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from .errors import AgentError
+
+
+#: What a constraint can bound: the environments' cost, or one of its parts.
+COST_PARTS = ("cost", "cost_landing", "cost_late_closing")
 
 
 @dataclass
@@ -60,6 +73,9 @@ class Constraint:
     multiplier: float = 0.0
     #: The largest multiplier (None: unbounded, as the ``-v2`` agents trained).
     max_multiplier: float | None = None
+    #: The cost the constraint bounds: ``info[part]``, the whole cost
+    #: (``"cost"``) or one of its parts (``"cost_landing"``, ``"cost_late_closing"``).
+    part: str = "cost"
 
     @classmethod
     def from_mapping(cls, table: Any, source: str) -> Constraint:
@@ -80,6 +96,8 @@ class Constraint:
         bound = self.max_multiplier
         if bound is not None and (isinstance(bound, bool) or not isinstance(bound, (int, float)) or not math.isfinite(bound) or bound < 0):
             raise AgentError(f"{source}: constraint.max_multiplier must be None or a finite number >= 0, got {bound!r}")
+        if self.part not in COST_PARTS:
+            raise AgentError(f"{source}: constraint.part must be one of {', '.join(COST_PARTS)}, got {self.part!r}")
         if isinstance(self.update_every, bool) or not isinstance(self.update_every, int) or self.update_every < 1:
             raise AgentError(f"{source}: constraint.update_every must be a positive integer, got {self.update_every!r}")
 
@@ -88,11 +106,11 @@ class Constraint:
 
 
 class CostPenalty(VecEnvWrapper):
-    """Rewards minus ``multiplier * info["cost"]`` per copy."""
+    """Rewards minus ``multiplier * info[part]`` per copy."""
 
-    def __init__(self, venv: VecEnv, multiplier: float) -> None:
+    def __init__(self, venv: VecEnv, multiplier: float, part: str = "cost") -> None:
         super().__init__(venv)
-        self.multiplier = float(multiplier)
+        self.multiplier, self.part = float(multiplier), part
 
     def reset(self) -> Any:
         return self.venv.reset()
@@ -100,7 +118,7 @@ class CostPenalty(VecEnvWrapper):
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         if self.multiplier:
-            costs = np.array([info.get("cost", 0.0) for info in infos], dtype=rewards.dtype)
+            costs = np.array([info.get(self.part, 0.0) for info in infos], dtype=rewards.dtype)
             rewards = rewards - self.multiplier * costs
         return obs, rewards, dones, infos
 
@@ -121,7 +139,7 @@ class AdaptMultiplier(BaseCallback):
 
     def _on_step(self) -> bool:
         infos = self.locals["infos"]
-        self.cost += sum(float(info.get("cost", 0.0)) for info in infos)
+        self.cost += sum(float(info.get(self.constraint.part, 0.0)) for info in infos)
         self.cycles += sum("cycle" in info for info in infos)
         self.since_update += len(infos)
         if self.since_update >= self.constraint.update_every and self.cycles > 0:

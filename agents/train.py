@@ -202,7 +202,7 @@ def training_env(record: RunRecord, seed: int, normalization_file: Path | None) 
     venv = make_env(record.env_id, record.env_kwargs, record.n_envs, seed, record.num_threads)
     penalty = None
     if record.constraint is not None:
-        venv = penalty = CostPenalty(venv, record.constraint["multiplier"])
+        venv = penalty = CostPenalty(venv, record.constraint["multiplier"], record.constraint.get("part", "cost"))
     return _normalized(record, venv, normalization_file), penalty
 
 

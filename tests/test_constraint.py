@@ -36,6 +36,7 @@ ID = "fvvha_gym/ValveLift-v2"
         ({"multiplier": "10"}, "constraint.multiplier"),
         ({"update_every": 0}, "constraint.update_every"),
         ({"budgte": 0.1}, "budgte"),
+        ({"part": "cost_bounce"}, "constraint.part"),
     ],
 )
 def test_a_bad_constraint_is_refused_by_name(table: dict[str, object], named: str) -> None:
@@ -213,3 +214,28 @@ def test_the_multiplier_stops_at_its_bound() -> None:
     assert penalty.multiplier == 100.0 == recorded["multiplier"]
     with pytest.raises(AgentError, match="max_multiplier"):
         Constraint.from_mapping({"max_multiplier": -1.0}, "test")
+
+
+def test_a_constraint_on_one_part_penalizes_and_ascends_on_that_part_alone() -> None:
+    kwargs = {"landing_speed_limit": 0.0, "cycles": 3}
+    venv = CostPenalty(make_env("fvvha_gym/ValveLift-v3", kwargs, 2, seed=5), multiplier=40.0, part="cost_landing")
+    plain = make_env("fvvha_gym/ValveLift-v3", kwargs, 2, seed=5)
+    venv.reset(), plain.reset()
+    landing = late = 0.0
+    for _ in range(700):
+        actions = np.zeros((2, 1), np.float32)
+        _, reward, _, infos = plain.step(actions)
+        _, shaped, _, _ = venv.step(actions)
+        part = np.array([info["cost_landing"] for info in infos], dtype=np.float32)
+        np.testing.assert_allclose(shaped, reward - 40.0 * part, rtol=1e-6)
+        landing += part.sum()
+        late += sum(info["cost_late_closing"] for info in infos)
+    assert landing > 0.0 and late > 0.0, "both parts cost here: the penalty took one"
+    recorded = Constraint.from_mapping({"part": "cost_landing", "budget": 0.1, "learning_rate": 100.0, "update_every": 2}, "test").to_dict()
+    penalty = SimpleNamespace(multiplier=0.0)
+    callback = AdaptMultiplier(penalty, recorded)  # type: ignore[arg-type]
+    callback.model = SimpleNamespace(logger=configure(None, []), num_timesteps=0)  # type: ignore[assignment]
+    # A late closing far over the budget, a landing within it: no ascent.
+    callback.locals = {"infos": [{"cost": 5.05, "cost_landing": 0.05, "cost_late_closing": 5.0, "cycle": {}}] * 2}
+    callback._on_step()
+    assert penalty.multiplier == 0.0

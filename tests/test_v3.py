@@ -96,8 +96,8 @@ def test_sb3_s_checker_passes_on_every_v3_id(env_id: str) -> None:
     sb3_check_env(gym.make(env_id).unwrapped, warn=True)
 
 
-def _bif_cost_per_cycle(env_id: str, kwargs: dict[str, Any], copies: int = 256) -> float:
-    """BIF's (zero residual) mean cost per engine cycle over one episode of each of `copies` copies."""
+def _bif_cost_per_cycle(env_id: str, kwargs: dict[str, Any], part: str, copies: int = 256) -> float:
+    """BIF's (zero residual) mean `part` of the cost per engine cycle over one episode of each of `copies` copies."""
     env = gym.make_vec(env_id, num_envs=copies, **kwargs)
     env.reset(seed=0)
     cost, cycles, done = 0.0, 0, np.zeros(copies, bool)
@@ -105,7 +105,7 @@ def _bif_cost_per_cycle(env_id: str, kwargs: dict[str, Any], copies: int = 256) 
     while not done.all():
         _, _, terminated, truncated, info = env.step(zero)
         live = ~done
-        cost += float(info["cost"][live].sum())
+        cost += float(info[part][live].sum())
         if "cycle" in info:
             cycles += int((info["_cycle"] & live).sum())
         done |= terminated | truncated
@@ -117,11 +117,16 @@ def _bif_cost_per_cycle(env_id: str, kwargs: dict[str, Any], copies: int = 256) 
 def test_the_check_run_s_budget_is_one_bif_meets_and_its_multiplier_is_bounded() -> None:
     config = yaml.safe_load((ROOT / "agents" / "configs.yml").read_text())["residual-v3"]
     constraint = config["constraint"]
-    bif = _bif_cost_per_cycle(config["env"], config["env_kwargs"])
-    # The budget is BIF's own cost (1.00 over 512 episodes; 256 of them here),
-    # and the cost is almost all late closing: BIF closes late at 1200 r/min.
-    assert bif == pytest.approx(constraint["budget"], rel=0.05), bif
+    bif = _bif_cost_per_cycle(config["env"], config["env_kwargs"], constraint["part"])
+    # The budget bounds the landing part alone, at BIF's own (0.155 per
+    # cycle over these 256 episodes) rounded up.
+    assert constraint["part"] == "cost_landing"
+    assert bif <= constraint["budget"] <= 1.05 * bif, bif
     assert 0.0 < constraint["max_multiplier"] < float("inf")
+    # Capped, the multiplier cannot make a hover pay: BIF's landing excess at
+    # the cap costs less than the closing term of a hover through the rest
+    # of a 1200 r/min cycle (54 ms).
+    assert constraint["max_multiplier"] * constraint["budget"] < 54.0 * fvvha_gym.CLOSING_WEIGHT_V3
 
 
 def test_v3_runs_v2_s_trajectory_for_the_same_actions() -> None:
