@@ -30,7 +30,7 @@ CYCLES = 4
 #: The -v3 benchmark's check run (the residual-v3 configuration, one seed,
 #: 400 000 steps): its model selected on validation and its last one.
 CHECK_RUN = Path(__file__).resolve().parent / "results" / "v3-check" / "residual-v3"
-CHECK_POLICIES = (("residual-v3, selected (120 000 steps)", CHECK_RUN / "policy.safetensors"), ("residual-v3, last (400 000 steps)", CHECK_RUN / "final.safetensors"))
+CHECK_POLICIES = (("residual-v3, selected (60 000 steps)", CHECK_RUN / "policy.safetensors"), ("residual-v3, last (400 000 steps)", CHECK_RUN / "final.safetensors"))
 CHECK_NOISE_SEEDS = (0, 1, 2)
 
 
