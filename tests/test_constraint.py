@@ -18,7 +18,7 @@ from stable_baselines3.common.logger import configure
 
 from agents import evaluation
 from agents.config import load_configs, make_env
-from agents.constraint import AdaptMultiplier, Constraint, CostPenalty
+from agents.constraint import COST_PARTS, AdaptMultiplier, Constraint, CostPenalty
 from agents.errors import AgentError
 from agents.evaluation import EpisodeResult
 from agents.train import RESUME_STREAM, TRAIN_STREAM, VALIDATION_STREAM, stream_seed, train
@@ -44,21 +44,29 @@ def test_a_bad_constraint_is_refused_by_name(table: dict[str, object], named: st
         Constraint.from_mapping(table, "test")
 
 
-def test_the_penalty_subtracts_the_multiplier_times_the_cost() -> None:
+def penalized_rollout(env_id: str, part: str) -> dict[str, float]:
+    """700 steps of BIF on two copies, with and without a penalty of 40 on
+    ``info[part]``: each shaped reward is the plain one minus that, the
+    infos are the same. Returns each cost key summed over the run."""
     kwargs = {"landing_speed_limit": 0.0, "cycles": 3}
-    plain, penalized = (make_env(ID, kwargs, 2, seed=5) for _ in range(2))
-    penalized = CostPenalty(penalized, multiplier=40.0)
+    plain, penalized = (make_env(env_id, kwargs, 2, seed=5) for _ in range(2))
+    penalized = CostPenalty(penalized, multiplier=40.0, part=part)
     plain.reset(), penalized.reset()
-    costs = 0.0
+    sums = dict.fromkeys(COST_PARTS, 0.0)
     for _ in range(700):
         actions = np.zeros((2, 1), np.float32)
         _, reward, _, infos = plain.step(actions)
         _, shaped, _, shaped_infos = penalized.step(actions)
-        cost = np.array([info["cost"] for info in infos], dtype=np.float32)
+        cost = np.array([info[part] for info in infos], dtype=np.float32)
         np.testing.assert_allclose(shaped, reward - 40.0 * cost, rtol=1e-6)
-        assert [i["cost"] for i in shaped_infos] == list(cost)
-        costs += cost.sum()
-    assert costs > 0, "a limit of 0 makes every landing cost"
+        assert [i[part] for i in shaped_infos] == list(cost)
+        for key in sums:
+            sums[key] += sum(info.get(key, 0.0) for info in infos)
+    return sums
+
+
+def test_the_penalty_subtracts_the_multiplier_times_the_cost() -> None:
+    assert penalized_rollout(ID, "cost")["cost"] > 0, "a limit of 0 makes every landing cost"
 
 
 def test_the_multiplier_ascends_on_the_violation_and_stays_non_negative() -> None:
@@ -217,20 +225,8 @@ def test_the_multiplier_stops_at_its_bound() -> None:
 
 
 def test_a_constraint_on_one_part_penalizes_and_ascends_on_that_part_alone() -> None:
-    kwargs = {"landing_speed_limit": 0.0, "cycles": 3}
-    venv = CostPenalty(make_env("fvvha_gym/ValveLift-v3", kwargs, 2, seed=5), multiplier=40.0, part="cost_landing")
-    plain = make_env("fvvha_gym/ValveLift-v3", kwargs, 2, seed=5)
-    venv.reset(), plain.reset()
-    landing = late = 0.0
-    for _ in range(700):
-        actions = np.zeros((2, 1), np.float32)
-        _, reward, _, infos = plain.step(actions)
-        _, shaped, _, _ = venv.step(actions)
-        part = np.array([info["cost_landing"] for info in infos], dtype=np.float32)
-        np.testing.assert_allclose(shaped, reward - 40.0 * part, rtol=1e-6)
-        landing += part.sum()
-        late += sum(info["cost_late_closing"] for info in infos)
-    assert landing > 0.0 and late > 0.0, "both parts cost here: the penalty took one"
+    sums = penalized_rollout("fvvha_gym/ValveLift-v3", "cost_landing")
+    assert sums["cost_landing"] > 0.0 and sums["cost_late_closing"] > 0.0, "both parts cost here: the penalty took one"
     recorded = Constraint.from_mapping({"part": "cost_landing", "budget": 0.1, "learning_rate": 100.0, "update_every": 2}, "test").to_dict()
     penalty = SimpleNamespace(multiplier=0.0)
     callback = AdaptMultiplier(penalty, recorded)  # type: ignore[arg-type]
