@@ -34,7 +34,7 @@ from fvvha_gym._config import current_names
 from fvvha_gym.agents import MODEL_FILE, NORMALIZATION_FILE, REPLAY_BUFFER_FILE, RUN_FILE, companion, run_folder_of
 from fvvha_gym.sb3 import make_vec_env
 
-from .constraint import Constraint
+from .constraint import constraints_from
 from .errors import AgentError
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"sac": SAC, "td3": TD3, "ppo": PPO}
@@ -148,8 +148,9 @@ class AgentConfig:
     override: dict[str, Any] = field(default_factory=dict)
     timesteps: int | None = None
     description: str = ""
-    #: The landing constraint's settings (:class:`agents.constraint.Constraint`), if any.
-    constraint: dict[str, Any] | None = None
+    #: The constraint's settings (:class:`agents.constraint.Constraint`), or a
+    #: list of them on different parts of the cost, if any.
+    constraint: dict[str, Any] | list[dict[str, Any]] | None = None
 
 
 def _read_yaml(path: Path) -> Any:
@@ -188,7 +189,8 @@ def load_configs(path: Path | None = None) -> dict[str, AgentConfig]:
             raise AgentError(f"{path}: configuration {name!r}: timesteps must be a positive integer, got {timesteps!r}")
         constraint = entry.get("constraint")
         if constraint is not None:
-            constraint = Constraint.from_mapping(constraint, f"{path}: configuration {name!r}").to_dict()
+            constraints = constraints_from(constraint, f"{path}: configuration {name!r}")
+            constraint = constraints[0] if len(constraints) == 1 else constraints
         config = AgentConfig(
             constraint=constraint,
             name=str(name),
@@ -231,8 +233,8 @@ class RunRecord:
     wall_seconds: float = 0.0
     command: list[str] = field(default_factory=list)
     resumed_with: list[list[str]] = field(default_factory=list)
-    #: The landing constraint (settings and the multiplier reached), if any.
-    constraint: dict[str, Any] | None = None
+    #: The constraint (settings and the multiplier reached), or a list of them, if any.
+    constraint: dict[str, Any] | list[dict[str, Any]] | None = None
     #: Environment seeds from SeedSequence streams (runs recorded before them: seed + offsets).
     seed_streams: bool = False
     versions: dict[str, str] = field(default_factory=dict)

@@ -92,6 +92,19 @@ residual-v3:
   env_kwargs: {nominal_share: 0.3}
   constraint: *spec_constraint
 
+# The check run with both parts of the cost bounded, each by a multiplier of
+# its own (docs/agents-results.md): the landing part as above, the late
+# closing part at BIF's own, 0.858 per cycle on this distribution
+# (tests/test_v3.py measures it), rounded up to 0.86.
+residual-v3-parts:
+  <<: *sac_v2
+  description: the check run with the landing and the late-closing part each bounded (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3}
+  constraint:
+    - *spec_constraint
+    - {part: cost_late_closing, budget: 0.86, learning_rate: 20.0, update_every: 10000, multiplier: 0.0, max_multiplier: 100.0}
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1

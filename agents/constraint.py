@@ -36,6 +36,10 @@ landing, with late closing left to the reward's closing term. Capped, the
 multiplier cannot make a hover pay: at ``max_multiplier`` = 100 a landing
 with BIF's excess (0.15 m/s) costs 15, a hover through the rest of a 1200
 r/min cycle 270 in closing term.
+
+A configuration may bound several parts, each with its own budget and
+multiplier (a list of constraints, as Safety-Gymnasium's multi-constraint
+tasks): bounded apart, neither part can pay for the other.
 """
 
 from __future__ import annotations
@@ -105,6 +109,27 @@ class Constraint:
         return asdict(self)
 
 
+def constraints_from(value: Any, source: str) -> list[dict[str, Any]]:
+    """The validated constraints of a configuration's ``constraint`` entry:
+    one mapping, or a list of mappings that bound different parts."""
+    tables = list(value) if isinstance(value, (list, tuple)) else [value]
+    if not tables:
+        raise AgentError(f"{source}: constraint must be a mapping or a non-empty list of mappings")
+    constraints = [Constraint.from_mapping(table, f"{source}: constraint {i}" if len(tables) > 1 else source).to_dict() for i, table in enumerate(tables)]
+    parts = [c["part"] for c in constraints]
+    if len(set(parts)) < len(parts) or ("cost" in parts and len(parts) > 1):
+        raise AgentError(f"{source}: constraint parts must differ and the whole cost cannot be bounded beside a part of it, got {', '.join(parts)}")
+    return constraints
+
+
+def recorded_constraints(recorded: dict[str, Any] | list[dict[str, Any]] | None) -> list[dict[str, Any]]:
+    """A run record's constraints (the record keeps one as a mapping), as the
+    dicts themselves: multipliers written into them are saved with the record."""
+    if recorded is None:
+        return []
+    return [recorded] if isinstance(recorded, dict) else list(recorded)
+
+
 class CostPenalty(VecEnvWrapper):
     """Rewards minus ``multiplier * info[part]`` per copy."""
 
@@ -149,7 +174,9 @@ class AdaptMultiplier(BaseCallback):
             if c.max_multiplier is not None:
                 c.multiplier = min(c.multiplier, c.max_multiplier)
             self.penalty.multiplier = self.recorded["multiplier"] = c.multiplier
-            self.logger.record("constraint/cost_per_cycle", per_cycle)
-            self.logger.record("constraint/multiplier", c.multiplier)
+            # One constraint logs as before; several, each under its part.
+            prefix = "constraint" if c.part == "cost" else f"constraint/{c.part}"
+            self.logger.record(f"{prefix}/cost_per_cycle", per_cycle)
+            self.logger.record(f"{prefix}/multiplier", c.multiplier)
             self.cost, self.cycles, self.since_update = 0.0, 0, 0
         return True

@@ -27,10 +27,16 @@ CONFIGURATIONS = ("residual", "gains", "residual-ilc")
 #: Engine speed [r/min] and lift [mm] of each case.
 CASES = ((1200.0, 12.0), (1200.0, 8.0), (120.0, 12.0))
 CYCLES = 4
-#: The -v3 benchmark's check run (the residual-v3 configuration, one seed,
-#: 400 000 steps): its model selected on validation and its last one.
-CHECK_RUN = Path(__file__).resolve().parent / "results" / "v3-check" / "residual-v3"
-CHECK_POLICIES = (("residual-v3, selected (60 000 steps)", CHECK_RUN / "policy.safetensors"), ("residual-v3, last (400 000 steps)", CHECK_RUN / "final.safetensors"))
+#: The -v3 benchmark's check runs (the residual-v3 and residual-v3-parts
+#: configurations, one seed, 400 000 steps): their models selected on
+#: validation and their last ones.
+CHECK_RUNS = Path(__file__).resolve().parent / "results" / "v3-check"
+CHECK_POLICIES = (
+    ("residual-v3, selected (60 000 steps)", CHECK_RUNS / "residual-v3" / "policy.safetensors"),
+    ("residual-v3, last (400 000 steps)", CHECK_RUNS / "residual-v3" / "final.safetensors"),
+    ("residual-v3-parts, selected (300 000 steps)", CHECK_RUNS / "residual-v3-parts" / "policy.safetensors"),
+    ("residual-v3-parts, last (400 000 steps)", CHECK_RUNS / "residual-v3-parts" / "final.safetensors"),
+)
 CHECK_NOISE_SEEDS = (0, 1, 2)
 
 

@@ -21,7 +21,8 @@ Seeds: the run's seed N seeds the agent; the environments' seeds come from
 separate streams of ``numpy.random.SeedSequence(N)`` (its spawned children:
 training, validation, and one per resume), so that no resumed run trains on
 another stream's episodes. A configuration with a ``constraint`` trains
-with a Lagrange multiplier on the landing cost (:mod:`agents.constraint`).
+with a Lagrange multiplier on the cost, or one per bounded part of it
+(:mod:`agents.constraint`).
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ from .config import (
     parse_pairs,
     run_folder_of,
 )
-from .constraint import AdaptMultiplier, Constraint, CostPenalty
+from .constraint import AdaptMultiplier, CostPenalty, constraints_from, recorded_constraints
 from .errors import AgentError, run_command
 from .validation import DEFAULT_LANDING_BOUND, SelectOnValidation
 
@@ -96,7 +97,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-freq", type=int, default=20_000, help="environment steps between validation rounds, which select best/ (0: none); default %(default)s")
     p.add_argument("--eval-episodes", type=int, default=8, help="episodes of the validation set; default %(default)s")
     p.add_argument("--landing-bound", type=float, default=DEFAULT_LANDING_BOUND, help="mean hardest landing [m/s] of an admissible validation round; default %(default)s")
-    p.add_argument("--constraint", nargs="*", metavar="KEY=VALUE", help="landing constraint settings over the configuration's (budget, learning_rate, update_every, multiplier)")
+    p.add_argument("--constraint", nargs="*", metavar="KEY=VALUE", help="constraint settings over the configuration's (budget, learning_rate, update_every, multiplier, max_multiplier, part); a configuration with several constraints takes none")
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="environment steps between checkpoints (0: none); default %(default)s")
     p.add_argument("--num-threads", type=int, help="threads of the Rust batch (default: every core)")
     p.add_argument("--torch-threads", type=int, default=1, help="torch threads; small networks gain nothing from more (default %(default)s)")
@@ -178,9 +179,13 @@ def new_record(args: argparse.Namespace) -> RunRecord:
     n_envs = args.n_envs or hyperparams.get("n_envs", 8)
     configured = config.constraint if config else None
     constraint = None
-    if configured is not None or args.constraint is not None:
+    if isinstance(configured, list):
+        if args.constraint is not None:
+            raise AgentError(f"--constraint overrides one constraint; configuration {args.config!r} has {len(configured)}")
+        constraint = constraints_from(configured, "--constraint")
+    elif configured is not None or args.constraint is not None:
         table = {**(configured or {}), **parse_pairs("--constraint", args.constraint or [])}
-        constraint = Constraint.from_mapping(table, "--constraint").to_dict()
+        constraint = constraints_from(table, "--constraint")[0]
     return RunRecord(
         algo=algo,
         env_id=env_id,
@@ -196,14 +201,15 @@ def new_record(args: argparse.Namespace) -> RunRecord:
     )
 
 
-def training_env(record: RunRecord, seed: int, normalization_file: Path | None) -> tuple[VecEnv, CostPenalty | None]:
-    """The training environments and, for a constrained run, the penalty wrapper
-    whose multiplier :class:`AdaptMultiplier` adapts."""
+def training_env(record: RunRecord, seed: int, normalization_file: Path | None) -> tuple[VecEnv, list[CostPenalty]]:
+    """The training environments and, for a constrained run, the penalty
+    wrappers (one per constraint) whose multipliers :class:`AdaptMultiplier` adapts."""
     venv = make_env(record.env_id, record.env_kwargs, record.n_envs, seed, record.num_threads)
-    penalty = None
-    if record.constraint is not None:
-        venv = penalty = CostPenalty(venv, record.constraint["multiplier"], record.constraint.get("part", "cost"))
-    return _normalized(record, venv, normalization_file), penalty
+    penalties = []
+    for constraint in recorded_constraints(record.constraint):
+        venv = penalty = CostPenalty(venv, constraint["multiplier"], constraint.get("part", "cost"))
+        penalties.append(penalty)
+    return _normalized(record, venv, normalization_file), penalties
 
 
 def _normalized(record: RunRecord, venv: VecEnv, normalization_file: Path | None) -> VecEnv:
@@ -255,12 +261,12 @@ def train(argv: Sequence[str] | None = None, extra_callbacks: Sequence[BaseCallb
 @dataclass
 class Run:
     """A model ready to learn, its run folder and record (saved), and the
-    penalty wrapper of a constrained run."""
+    penalty wrappers of a constrained run (one per constraint)."""
 
     model: BaseAlgorithm
     output: Path
     record: RunRecord
-    penalty: CostPenalty | None
+    penalties: list[CostPenalty]
 
 
 def resumed_run(args: argparse.Namespace, command: list[str]) -> Run:
@@ -281,7 +287,7 @@ def resumed_run(args: argparse.Namespace, command: list[str]) -> Run:
     else:
         env_seed = record.seed + int(load_model(record.algo, model_file).num_timesteps)
     statistics = companion(model_file, "vecnormalize") if normalization_kwargs(record.hyperparams) is not None else None
-    venv, penalty = training_env(record, env_seed, statistics)
+    venv, penalties = training_env(record, env_seed, statistics)
     model = load_model(record.algo, model_file, env=venv, tensorboard_log=str(output / "tensorboard"))
     buffer = companion(model_file, "replay_buffer")
     if isinstance(model, OffPolicyAlgorithm):
@@ -292,7 +298,7 @@ def resumed_run(args: argparse.Namespace, command: list[str]) -> Run:
         raise AgentError(f"{model_file} is at {model.num_timesteps} steps, not below --timesteps {record.timesteps}")
     record.resumed_with.append(command)
     record.save(output)
-    return Run(model, output, record, penalty)
+    return Run(model, output, record, penalties)
 
 
 def new_run(args: argparse.Namespace, command: list[str]) -> Run:
@@ -303,7 +309,7 @@ def new_run(args: argparse.Namespace, command: list[str]) -> Run:
         raise AgentError(f"{output} already holds a run; use --resume {output} or another --output")
     output.mkdir(parents=True, exist_ok=True)
     cls = algorithm(record.algo)
-    venv, penalty = training_env(record, stream_seed(record.seed, TRAIN_STREAM), None)
+    venv, penalties = training_env(record, stream_seed(record.seed, TRAIN_STREAM), None)
     try:
         model = cls(
             record.hyperparams.get("policy", "MlpPolicy"),
@@ -321,7 +327,7 @@ def new_run(args: argparse.Namespace, command: list[str]) -> Run:
         shrink_action_output(model, float(scale))
     record.command = command
     record.save(output)
-    return Run(model, output, record, penalty)
+    return Run(model, output, record, penalties)
 
 
 def training_callbacks(run: Run, args: argparse.Namespace, started: float) -> list[BaseCallback]:
@@ -341,8 +347,8 @@ def training_callbacks(run: Run, args: argparse.Namespace, started: float) -> li
                 save_vecnormalize=True,
             )
         )
-    if run.penalty is not None and record.constraint is not None:
-        callbacks.append(AdaptMultiplier(run.penalty, record.constraint))
+    for penalty, constraint in zip(run.penalties, recorded_constraints(record.constraint)):
+        callbacks.append(AdaptMultiplier(penalty, constraint))
     if args.eval_freq:
         first = stream_seed(record.seed, VALIDATION_STREAM) if record.seed_streams else record.seed + EVAL_SEED_OFFSET
         seeds = [first + i for i in range(args.eval_episodes)]

@@ -18,7 +18,7 @@ from stable_baselines3.common.logger import configure
 
 from agents import evaluation
 from agents.config import load_configs, make_env
-from agents.constraint import COST_PARTS, AdaptMultiplier, Constraint, CostPenalty
+from agents.constraint import COST_PARTS, AdaptMultiplier, Constraint, CostPenalty, constraints_from
 from agents.errors import AgentError
 from agents.evaluation import EpisodeResult
 from agents.train import RESUME_STREAM, TRAIN_STREAM, VALIDATION_STREAM, stream_seed, train
@@ -42,6 +42,37 @@ ID = "fvvha_gym/ValveLift-v2"
 def test_a_bad_constraint_is_refused_by_name(table: dict[str, object], named: str) -> None:
     with pytest.raises(AgentError, match=named.replace(".", r"\.")):
         Constraint.from_mapping(table, "test")
+
+
+def test_several_constraints_must_bound_different_parts() -> None:
+    landing, closing = {"part": "cost_landing"}, {"part": "cost_late_closing"}
+    assert [c["part"] for c in constraints_from([landing, closing], "test")] == ["cost_landing", "cost_late_closing"]
+    assert constraints_from(landing, "test") == [Constraint(part="cost_landing").to_dict()]
+    for tables in ([landing, landing], [{"part": "cost"}, closing], []):
+        with pytest.raises(AgentError, match="constraint"):
+            constraints_from(tables, "test")
+    with pytest.raises(AgentError, match=r"constraint 1: constraint\.budget"):
+        constraints_from([landing, {**closing, "budget": -1.0}], "test")
+
+
+def test_a_configuration_with_several_constraints_takes_no_constraint_override(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "agents.train", "--config", "residual-v3-parts", "--timesteps", "100", "--no-progress", "--output", str(tmp_path / "run"), "--constraint", "budget=1"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2 and "--constraint overrides one constraint" in done.stderr, done.stderr
+
+
+def test_each_constraint_adapts_its_own_multiplier_on_its_part() -> None:
+    recorded = [Constraint(part=part, budget=0.0, learning_rate=10.0, update_every=2).to_dict() for part in ("cost_landing", "cost_late_closing")]
+    penalties = [SimpleNamespace(multiplier=0.0) for _ in recorded]
+    callbacks = [AdaptMultiplier(p, c) for p, c in zip(penalties, recorded)]  # type: ignore[arg-type]
+    for callback in callbacks:
+        callback.model = SimpleNamespace(logger=configure(None, []), num_timesteps=0)  # type: ignore[assignment]
+        callback.locals = {"infos": [{"cost": 5.05, "cost_landing": 0.05, "cost_late_closing": 5.0, "cycle": {}}] * 2}
+        callback._on_step()
+    # Each multiplier ascends on its own part's cost per cycle, not the other's.
+    assert [p.multiplier for p in penalties] == [c["multiplier"] for c in recorded] == [pytest.approx(0.5), pytest.approx(50.0)]
 
 
 def penalized_rollout(env_id: str, part: str) -> dict[str, float]:

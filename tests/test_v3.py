@@ -129,6 +129,16 @@ def test_the_check_run_s_budget_is_one_bif_meets_and_its_multiplier_is_bounded()
     assert constraint["max_multiplier"] * constraint["budget"] < 54.0 * fvvha_gym.CLOSING_WEIGHT_V3
 
 
+@pytest.mark.slow
+def test_the_two_constraint_check_run_bounds_late_closing_at_bif_s_own() -> None:
+    config = yaml.safe_load((ROOT / "agents" / "configs.yml").read_text())["residual-v3-parts"]
+    landing, closing = config["constraint"]
+    assert (landing["part"], closing["part"]) == ("cost_landing", "cost_late_closing")
+    bif = _bif_cost_per_cycle(config["env"], config["env_kwargs"], "cost_late_closing")
+    assert bif <= closing["budget"] <= 1.05 * bif, bif
+    assert 0.0 < closing["max_multiplier"] < float("inf")
+
+
 def test_v3_runs_v2_s_trajectory_for_the_same_actions() -> None:
     v2, v3 = gym.make("fvvha_gym/ValveLiftRandomized-v2"), gym.make("fvvha_gym/ValveLiftRandomized-v3")
     v2.reset(seed=5)

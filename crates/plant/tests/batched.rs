@@ -26,7 +26,9 @@ fn closed_loop(i: usize) -> ClosedLoop {
     let schedule = LiftSchedule::steady(CycleSpec::paper(1000.0 + 40.0 * i as f64, lift)).unwrap();
     let controller = AnyController::new(ControllerKind::Bif, p, &ControllerGains::matched()).unwrap();
     let (method, substeps) = match i {
-        3 => (Method::Rk4, 8),
+        // Three RK4 loops share lanes, one with substeps of its own.
+        3 | 9 => (Method::Rk4, 8),
+        10 => (Method::Rk4, 4),
         7 => (Method::Ros2, 3),
         _ => (Method::Ros2, 2),
     };
@@ -65,9 +67,9 @@ fn a_batched_tick_is_bit_for_bit_the_single_tick() {
         assert_eq!(format!("{:?}", together), format!("{:?}", alone), "tick {tick}");
     }
     assert!(landings >= LOOPS - 1, "only {landings} landings: the seat contact went untested");
-    // Most ROS2 loop-substeps of a moving valve go through the lanes.
-    let ros2_substeps = (LOOPS - 1) as u64 * TICKS * 2;
-    assert!(on_lanes as u64 > ros2_substeps / 10, "{on_lanes} of about {ros2_substeps} ROS2 substeps on lanes");
+    // Most loop-substeps of a moving valve go through the lanes.
+    let substeps = (0..LOOPS).map(|i| closed_loop(i).config().substeps as u64).sum::<u64>() * TICKS;
+    assert!(on_lanes as u64 > substeps / 10, "{on_lanes} of {substeps} substeps on lanes");
 }
 
 #[test]

@@ -1,19 +1,19 @@
 //! Many closed loops ticked together: each loop's readings, controller and
 //! valve as in [`ClosedLoop::tick`], and their plants' substeps side by side.
 //! Where several loops integrate a whole substep of the full plant by the
-//! Rosenbrock method, four at a time share each SIMD instruction: their
-//! states, spool samples and constants are gathered into lanes
-//! (structure of arrays, `ModelLanes`), stepped by the same
-//! [`ros2::step`] on [`F64x4`], and scattered back. The held-valve substeps,
-//! substeps split at a spool stop or dead-band edge, the seat contact and
-//! other methods take the single-loop path. Every lane computes the bits its
+//! same method, the Rosenbrock method or RK4, four at a time share each SIMD
+//! instruction: their states, spool samples and constants are gathered into
+//! lanes (structure of arrays, `ModelLanes`), stepped by the same
+//! [`ros2::step`] or [`rk4::step`] on [`F64x4`], and scattered back. The
+//! held-valve substeps, substeps split at a spool stop or dead-band edge, the
+//! seat contact and the other methods take the single-loop path. Every lane computes the bits its
 //! loop computes alone, so a loop's trajectory does not depend on the batch.
 
 use crate::closed_loop::sim::{ClosedLoop, Pieces, Substep, TickProgress, TickReport, TickStart};
 use crate::control::Controller;
 use crate::error::Result;
 use crate::physics::lanes::{F64x4, Lane, LANES};
-use crate::physics::ode::{ros2, Method};
+use crate::physics::ode::{rk4, ros2, Method};
 use crate::physics::plant::{ModelLanes, PlantOverSubstep, PlantState, SpoolOverSubstep, STATE_DIM};
 
 /// What [`tick_batch`] keeps per loop during a tick, reused from call to
@@ -22,8 +22,16 @@ use crate::physics::plant::{ModelLanes, PlantOverSubstep, PlantState, SpoolOverS
 pub struct BatchScratch {
     started: Vec<Option<TickStart>>,
     progress: Vec<TickProgress>,
-    queue: Vec<(usize, Pieces)>,
+    /// The substeps to integrate on lanes, one queue per method of [`LANE_METHODS`].
+    queues: [Vec<(usize, Pieces)>; 2],
+    /// Per queue, the plants' constants gathered for each group of lanes in
+    /// this tick, with the loops they came from: a group of the same loops
+    /// in the next substep reuses them (a loop's plant changes only between ticks).
+    gathered: [Vec<([usize; LANES], ModelLanes)>; 2],
 }
+
+/// The methods whose whole substeps go on lanes.
+const LANE_METHODS: [Method; 2] = [Method::Ros2, Method::Rk4];
 
 /// Ticks every loop `loops[i]` with `active[i]` once, with `residuals[i]`
 /// added to its command, and writes its report to `reports[i]` (None where
@@ -41,10 +49,15 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
 ) -> usize {
     let n = loops.len();
     assert!(residuals.len() >= n && active.len() >= n && reports.len() >= n, "one residual, flag and report per loop");
-    let BatchScratch { started, progress, queue } = scratch;
+    let BatchScratch { started, progress, queues, gathered } = scratch;
     started.resize(n, None);
     progress.resize_with(n, TickProgress::default);
-    queue.resize(n, (0, Pieces::default()));
+    for queue in queues.iter_mut() {
+        queue.resize(n, (0, Pieces::default()));
+    }
+    for groups in gathered.iter_mut() {
+        groups.clear();
+    }
     for i in 0..n {
         (started[i], reports[i]) = (None, None);
         if !active[i] {
@@ -58,28 +71,37 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
     let substeps = (0..n).filter(|&i| started[i].is_some()).map(|i| loops[i].as_ref().config().substeps).max();
     let mut on_lanes = 0;
     for substep in 0..substeps.unwrap_or(0) {
-        let mut queued = 0;
+        let mut queued = [0; LANE_METHODS.len()];
         for i in (0..n).filter(|&i| started[i].is_some()) {
             let closed_loop = loops[i].as_mut();
             if substep >= closed_loop.config().substeps {
                 continue;
             }
-            match closed_loop.prepare_substep(&mut progress[i]) {
-                Substep::Done(after) => closed_loop.complete_substep(after, &mut progress[i]),
-                Substep::Integrate(pieces) if pieces.is_whole() && closed_loop.config().method == Method::Ros2 => {
-                    queue[queued] = (i, pieces);
-                    queued += 1;
+            let on_lanes = LANE_METHODS.iter().position(|&m| m == closed_loop.config().method);
+            match (closed_loop.prepare_substep(&mut progress[i]), on_lanes) {
+                (Substep::Done(after), _) => closed_loop.complete_substep(after, &mut progress[i]),
+                (Substep::Integrate(pieces), Some(slot)) if pieces.is_whole() => {
+                    queues[slot][queued[slot]] = (i, pieces);
+                    queued[slot] += 1;
                 }
-                Substep::Integrate(pieces) => {
+                (Substep::Integrate(pieces), _) => {
                     let after = closed_loop.integrate_pieces(&pieces, &mut progress[i]);
                     closed_loop.complete_substep(after, &mut progress[i]);
                 }
             }
         }
-        for group in queue[..queued].chunks(LANES) {
-            integrate_on_lanes(loops, group, progress);
+        for slot in 0..LANE_METHODS.len() {
+            for (g, group) in queues[slot][..queued[slot]].chunks(LANES).enumerate() {
+                let members: [usize; LANES] = std::array::from_fn(|k| group[k.min(group.len() - 1)].0);
+                if gathered[slot].get(g).is_none_or(|&(cached, _)| cached != members) {
+                    let coefficients = ModelLanes::gather(members.map(|i| &loops[i].as_ref().model));
+                    gathered[slot].truncate(g);
+                    gathered[slot].push((members, coefficients));
+                }
+                integrate_on_lanes(loops, group, LANE_METHODS[slot], &gathered[slot][g].1, progress);
+            }
+            on_lanes += queued[slot];
         }
-        on_lanes += queued;
     }
     for i in 0..n {
         if let Some(start) = started[i] {
@@ -102,23 +124,25 @@ impl<C: Controller> AsRef<ClosedLoop<C>> for ClosedLoop<C> {
     }
 }
 
-/// One whole substep of the full plant by ROS2 for each loop of `group`
-/// (up to [`LANES`]; a short group fills its spare lanes with its last loop,
-/// whose copies are discarded), then each loop's seat contact and stops.
+/// One whole substep of the full plant by `method` (ROS2 or RK4, the loops'
+/// own) for each loop of `group` (up to [`LANES`]; a short group fills its
+/// spare lanes with its last loop, whose copies are discarded), whose
+/// plants' constants are `coefficients`, then each loop's seat contact and stops.
 #[inline(never)]
 fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>(
     loops: &mut [T],
     group: &[(usize, Pieces)],
+    method: Method,
+    coefficients: &ModelLanes,
     progress: &mut [TickProgress],
 ) {
     let lane = |k: usize| group[k.min(group.len() - 1)];
     let loop_of = |k: usize| loops[lane(k).0].as_ref();
-    let coefficients = ModelLanes::gather(std::array::from_fn(|k| &loop_of(k).model));
     let across = |value: &dyn Fn(usize) -> f64| F64x4::from_array(std::array::from_fn(value));
     let h = across(&|k| loop_of(k).substep_length());
     let motion = SpoolOverSubstep::gather(std::array::from_fn(|k| lane(k).1.motion));
     let x: [F64x4; STATE_DIM] = std::array::from_fn(|j| across(&|k| loop_of(k).state.to_array()[j]));
-    let next = ros2_on_lanes(&coefficients, motion, &x, h).map(F64x4::to_array);
+    let next = step_on_lanes(method, coefficients, motion, &x, h).map(F64x4::to_array);
     for (k, &(i, pieces)) in group.iter().enumerate() {
         let closed_loop = loops[i].as_mut();
         let h = closed_loop.substep_length();
@@ -129,12 +153,13 @@ fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<
     }
 }
 
-/// ROS2 over one whole substep of the plants on lanes. Where the processor
-/// has AVX, the same operations run four lanes per instruction instead of
-/// two (the default x86-64 build has SSE2 only); the results are the same
-/// bits either way (IEEE operations, no fused multiply-add).
+/// ROS2 or RK4 over one whole substep of the plants on lanes. Where the
+/// processor has AVX, the same operations run four lanes per instruction
+/// instead of two (the default x86-64 build has SSE2 only); the results are
+/// the same bits either way (IEEE operations, no fused multiply-add).
 #[inline(never)]
-fn ros2_on_lanes(
+fn step_on_lanes(
+    method: Method,
     coefficients: &ModelLanes,
     motion: SpoolOverSubstep<F64x4>,
     x: &[F64x4; STATE_DIM],
@@ -143,29 +168,37 @@ fn ros2_on_lanes(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the processor has AVX, the only feature the function enables.
-        return unsafe { ros2_with_avx(coefficients, motion, x, h) };
+        return unsafe { step_with_avx(method, coefficients, motion, x, h) };
     }
-    ros2_step(coefficients, motion, x, h)
+    lanes_step(method, coefficients, motion, x, h)
 }
 
 #[inline(always)]
-fn ros2_step(
+fn lanes_step(
+    method: Method,
     coefficients: &ModelLanes,
     motion: SpoolOverSubstep<F64x4>,
     x: &[F64x4; STATE_DIM],
     h: F64x4,
 ) -> [F64x4; STATE_DIM] {
-    ros2::step(&PlantOverSubstep::new(coefficients, motion), F64x4::splat(0.0), x, h)
+    let plants = PlantOverSubstep::new(coefficients, motion);
+    let t0 = F64x4::splat(0.0);
+    if method == Method::Rk4 {
+        rk4::step(&plants, t0, x, h)
+    } else {
+        ros2::step(&plants, t0, x, h)
+    }
 }
 
-/// [`ros2_step`] compiled for AVX.
+/// [`lanes_step`] compiled for AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn ros2_with_avx(
+unsafe fn step_with_avx(
+    method: Method,
     coefficients: &ModelLanes,
     motion: SpoolOverSubstep<F64x4>,
     x: &[F64x4; STATE_DIM],
     h: F64x4,
 ) -> [F64x4; STATE_DIM] {
-    ros2_step(coefficients, motion, x, h)
+    lanes_step(method, coefficients, motion, x, h)
 }

@@ -393,10 +393,15 @@ impl<C: Controller> ClosedLoop<C> {
 
     /// Runs until `cycles` more engine cycles have completed.
     pub fn run_cycles(&mut self, cycles: u64, recorder: Option<&mut Trajectory>) -> Result<Vec<CycleMetrics>> {
+        self.run(self.ticks_for_cycles(cycles), recorder)
+    }
+
+    /// The ticks [`Self::run_cycles`] runs for `cycles` more engine cycles:
+    /// up to the first tick of the cycle after them, whose end closes the last.
+    pub fn ticks_for_cycles(&self, cycles: u64) -> u64 {
         let current = self.schedule.cycle_at(self.time()).index;
         let end = self.schedule.cycle_start(current + cycles);
-        let ticks = ((end - self.time()) / self.dt).round() as u64 + 1;
-        self.run(ticks, recorder)
+        ((end - self.time()) / self.dt).round() as u64 + 1
     }
 }
 

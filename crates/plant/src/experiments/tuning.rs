@@ -52,6 +52,7 @@ use crate::control::ilc::IlcSettings;
 use crate::control::pid::PidGains;
 use crate::control::{AnyController, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
+use crate::experiments::batch::{run_cycles_batched, LoopRun};
 use crate::physics::ode::Method;
 use crate::physics::params::Params;
 use crate::physics::plant::Model;
@@ -258,38 +259,41 @@ impl TuningObjective {
     }
 
     /// The objective \[mm\] of a gain set: the worst cost over the
-    /// scenarios, noise seeds and scored cycles (module docs).
+    /// scenarios, noise seeds and scored cycles (module docs). The runs go
+    /// together on the machine's threads ([`run_cycles_batched`]).
     pub fn evaluate(&self, gains: &ControllerGains) -> f64 {
-        let runs: Vec<(CycleSpec, u64)> = tuning_cycles()
+        let runs: Result<Vec<LoopRun<AnyController>>> = tuning_cycles()
             .into_iter()
             .flat_map(|spec| (0..self.setup.noise_seeds).map(move |seed| (spec, seed)))
+            .map(|(spec, seed)| self.closed_loop(gains, spec, seed))
             .collect();
-        let costs: Vec<f64> = std::thread::scope(|scope| {
-            let handles: Vec<_> =
-                runs.iter().map(|&(spec, seed)| scope.spawn(move || self.run_cost(gains, spec, seed))).collect();
-            handles.into_iter().map(|h| h.join().unwrap_or(FAILED_COST_MM)).collect()
-        });
-        costs.into_iter().fold(0.0, f64::max)
+        // Gains no controller accepts cost as a failed run.
+        let Ok(runs) = runs else { return FAILED_COST_MM };
+        let threads = std::thread::available_parallelism().map_or(1, usize::from);
+        run_cycles_batched(runs, threads).iter().map(|cycles| self.run_cost(cycles)).fold(0.0, f64::max)
     }
 
-    fn run_cost(&self, gains: &ControllerGains, spec: CycleSpec, seed: u64) -> f64 {
-        let run = || -> Result<f64> {
-            let controller = AnyController::with_options(self.kind, self.params, gains, self.setup.options)?;
-            let schedule = LiftSchedule::steady(spec)?;
-            let config = SimConfig {
-                sensors: self.setup.sensors,
-                noise_seed: seed,
-                method: self.setup.method,
-                substeps: self.setup.substeps,
-                ..SimConfig::default()
-            };
-            let mut sim = ClosedLoop::new(self.params, controller, schedule, config)?;
-            let cycles = sim.run_cycles(self.cycles(), None)?;
-            let scored = cycles.len().saturating_sub(self.setup.scored_cycles as usize);
-            let worst = cycles[scored..].iter().map(|c| self.setup.cycle_cost(c)).reduce(f64::max);
-            worst.ok_or_else(|| Error::Unsupported { operation: "gain tuning", reason: "no cycle completed".into() })
+    /// One scenario's closed loop with `gains`, its noise seed `seed`.
+    fn closed_loop(&self, gains: &ControllerGains, spec: CycleSpec, seed: u64) -> Result<LoopRun<AnyController>> {
+        let controller = AnyController::with_options(self.kind, self.params, gains, self.setup.options)?;
+        let schedule = LiftSchedule::steady(spec)?;
+        let config = SimConfig {
+            sensors: self.setup.sensors,
+            noise_seed: seed,
+            method: self.setup.method,
+            substeps: self.setup.substeps,
+            ..SimConfig::default()
         };
-        run().map_or(FAILED_COST_MM, |cost| cost.min(FAILED_COST_MM))
+        Ok(LoopRun { sim: ClosedLoop::new(self.params, controller, schedule, config)?, cycles: self.cycles() })
+    }
+
+    /// The cost of one run's cycles: the worst of its scored ones, capped at
+    /// [`FAILED_COST_MM`], which a failed run or one without cycles costs.
+    fn run_cost(&self, cycles: &Result<Vec<CycleMetrics>>) -> f64 {
+        let Ok(cycles) = cycles else { return FAILED_COST_MM };
+        let scored = cycles.len().saturating_sub(self.setup.scored_cycles as usize);
+        let worst = cycles[scored..].iter().map(|c| self.setup.cycle_cost(c)).reduce(f64::max);
+        worst.map_or(FAILED_COST_MM, |cost| cost.min(FAILED_COST_MM))
     }
 
     /// Nelder-Mead from the rate-rule start: `rounds` rounds of `iterations`
@@ -386,6 +390,7 @@ pub fn tune_all(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::gains::GainSet;
 
     #[test]
     fn the_rate_rule_start_puts_the_loops_at_their_rates() {
@@ -403,6 +408,26 @@ mod tests {
         assert!((lambda_v * t_v - 0.5).abs() < 1e-9, "lambda_v {lambda_v}");
         // A 1.43 ms valve lag allows loop rates of a few hundred 1/s, the printed gains 53 000.
         assert!((1.3e-3..1.5e-3).contains(&t_v), "T_v {t_v}");
+    }
+
+    #[test]
+    fn the_batched_objective_is_the_worst_of_the_runs_one_by_one() {
+        let objective = TuningObjective {
+            params: Params::default(),
+            kind: ControllerKind::Bif,
+            base: ControllerGains::shipped(GainSet::NoiseMatched, "default-valve").unwrap(),
+            setup: TuningSetup { noise_seeds: 2, ..TuningSetup::noisy() },
+        };
+        let gains = objective.base;
+        let one_by_one = tuning_cycles()
+            .into_iter()
+            .flat_map(|spec| (0..2).map(move |seed| (spec, seed)))
+            .map(|(spec, seed)| {
+                let mut run = objective.closed_loop(&gains, spec, seed).unwrap();
+                objective.run_cost(&run.sim.run_cycles(run.cycles, None))
+            })
+            .fold(0.0, f64::max);
+        assert_eq!(objective.evaluate(&gains).to_bits(), one_by_one.to_bits());
     }
 
     #[test]

@@ -41,6 +41,6 @@ pub struct Arrow<const N: usize, L = f64> {
 
 /// `x + h * k`, element-wise.
 #[inline(always)]
-pub(crate) fn axpy<const N: usize>(x: &[f64; N], h: f64, k: &[f64; N]) -> [f64; N] {
+pub(crate) fn axpy<L: Lane, const N: usize>(x: &[L; N], h: L, k: &[L; N]) -> [L; N] {
     std::array::from_fn(|i| x[i] + h * k[i])
 }

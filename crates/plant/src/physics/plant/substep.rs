@@ -58,19 +58,19 @@ pub(crate) const MAX_PIECE_BOUNDS: usize = 10;
 
 impl<'a, C: Coefficients<L>, L: Lane> PlantOverSubstep<'a, C, L> {
     /// The plant `model` over the substep of `motion`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn new(model: &'a C, motion: SpoolOverSubstep<L>) -> Self {
         Self { model, motion }
     }
 
-    #[inline]
+    #[inline(always)]
     fn opening_at(&self, t: L) -> L {
         self.opening_and_rate_at(t).0
     }
 
     /// The real opening and its rate dx_v/dt at `t` (0 at a stop or inside
     /// the dead band, where the opening does not follow the spool).
-    #[inline]
+    #[inline(always)]
     fn opening_and_rate_at(&self, t: L) -> (L, L) {
         let SpoolOverSubstep { t0, inv_h, spool: (qa, qb, qc) } = self.motion;
         let m = self.model;
@@ -221,19 +221,20 @@ impl OdeSystem<1> for ChamberC<'_, '_> {
 }
 
 impl<C: Coefficients<L>, L: Lane> OdeSystem<STATE_DIM, L> for PlantOverSubstep<'_, C, L> {
-    #[inline]
+    // Always inlined: the lanes' copy is compiled inside the AVX path.
+    #[inline(always)]
     fn derivative(&self, t: L, x: &[L; STATE_DIM]) -> [L; STATE_DIM] {
         equations::rhs(self.model, &PlantState::from_array(x), self.opening_at(t)).to_array()
     }
 
-    #[inline]
+    #[inline(always)]
     fn stiff_diagonal(&self, x: &[L; STATE_DIM]) -> [L; STATE_DIM] {
         let (b, d) = equations::port_rates(self.model, &PlantState::from_array(x));
         let zero = L::splat(0.0);
         [zero, zero, b, zero, d, zero]
     }
 
-    #[inline]
+    #[inline(always)]
     fn arrow_jacobian(&self, t: L, x: &[L; STATE_DIM]) -> Arrow<STATE_DIM, L> {
         let (opening, opening_rate) = self.opening_and_rate_at(t);
         equations::arrow_jacobian(self.model, &PlantState::from_array(x), opening, opening_rate)
