@@ -10,7 +10,7 @@
 //! landing). `make run` prints the `-v2` table.
 
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
-use fvvha_plant::experiments::cases::{Case, CaseRow, PAPER_CONTROLLERS};
+use fvvha_plant::experiments::cases::{run_jobs, Case, CaseJob, CaseRow, PAPER_CONTROLLERS};
 use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, Params};
 
@@ -54,28 +54,17 @@ fn main() {
     let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
     let sensors = SensorConfig::resolve(&sensors_spec).unwrap_or_else(|e| fail(e));
     let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
-    let jobs: Vec<_> = Case::paper_cases()
-        .into_iter()
-        .flat_map(|case| PAPER_CONTROLLERS.map(move |kind| (case.clone(), kind)))
+    let cases = Case::paper_cases();
+    let jobs: Vec<CaseJob> = cases
+        .iter()
+        .flat_map(|case| PAPER_CONTROLLERS.map(move |kind| CaseJob { case, kind, options, sensors }))
         .collect();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut rows = Vec::new();
-    for chunk in jobs.chunks(threads) {
-        let results: Vec<_> = std::thread::scope(|scope| {
-            let handles: Vec<_> = chunk
-                .iter()
-                .map(|(case, kind)| {
-                    let (params, gains) = (&params, &gains);
-                    scope.spawn(move || case.run_seeds(*kind, params, gains, options, sensors, seeds))
-                })
-                .collect();
-            handles.into_iter().map(|h| h.join().expect("case thread")).collect()
-        });
-        for ((case, kind), result) in chunk.iter().zip(results) {
-            match result {
-                Ok(cycles) => rows.push(CaseRow::from_cycles(case.name, kind.name(), &cycles)),
-                Err(e) => fail(format!("{} with {}: {e}", case.name, kind.name())),
-            }
+    for (job, result) in jobs.iter().zip(run_jobs(&jobs, &params, &gains, seeds, threads)) {
+        match result {
+            Ok(cycles) => rows.push(CaseRow::from_cycles(job.case.name, job.kind.name(), &cycles)),
+            Err(e) => fail(format!("{} with {}: {e}", job.case.name, job.kind.name())),
         }
     }
     if json {

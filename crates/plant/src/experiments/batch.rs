@@ -28,7 +28,10 @@ pub struct LoopRun<C: Controller> {
 /// The loops are shared among the threads by their length in ticks, longest
 /// first, each to the thread with the least work so far; each thread ticks
 /// its share together until the last of them ends.
-pub fn run_cycles_batched<C: Controller + Send>(runs: Vec<LoopRun<C>>, threads: usize) -> Vec<Result<Vec<CycleMetrics>>> {
+pub fn run_cycles_batched<C: Controller + Send>(
+    runs: Vec<LoopRun<C>>,
+    threads: usize,
+) -> Vec<Result<Vec<CycleMetrics>>> {
     let ticks: Vec<u64> = runs.iter().map(|run| run.sim.ticks_for_cycles(run.cycles)).collect();
     let shares = shares_by_length(&ticks, threads.max(1));
     let mut runs: Vec<Option<ClosedLoop<C>>> = runs.into_iter().map(|run| Some(run.sim)).collect();
@@ -67,6 +70,10 @@ fn shares_by_length(ticks: &[u64], threads: usize) -> Vec<Vec<usize>> {
     shares.into_iter().map(|(_, share)| share).filter(|share| !share.is_empty()).collect()
 }
 
+/// The most loops a thread ticks together (assumed: four groups of lanes;
+/// hundreds of loops at once outgrow the caches and run slower than one by one).
+const MAX_TOGETHER: usize = 16;
+
 /// A loop of a thread's share: its place in the batch, the ticks it has
 /// left and what it has produced so far.
 struct Member<C: Controller> {
@@ -88,23 +95,36 @@ impl<C: Controller> AsRef<ClosedLoop<C>> for Member<C> {
     }
 }
 
-/// One thread's loops ticked together, each for its ticks.
+/// One thread's loops ticked together, each for its ticks, at most
+/// [`MAX_TOGETHER`] at a time: when one ends, the next of the share (in its
+/// order, longest first) takes its place.
 fn run_share<C: Controller>(share: Vec<(usize, ClosedLoop<C>, u64)>) -> Vec<(usize, Result<Vec<CycleMetrics>>)> {
-    let mut members: Vec<Member<C>> = share
-        .into_iter()
-        .map(|(index, sim, remaining)| Member { index, sim, remaining, outcome: Ok(Vec::new()) })
-        .collect();
+    let mut waiting =
+        share.into_iter().map(|(index, sim, remaining)| Member { index, sim, remaining, outcome: Ok(Vec::new()) });
+    let mut members: Vec<Member<C>> = waiting.by_ref().take(MAX_TOGETHER).collect();
+    let mut done = Vec::new();
     let n = members.len();
-    let (residuals, mut active, mut reports) = (vec![0.0; n], vec![false; n], vec![None; n]);
+    let (residuals, active, mut reports) = (vec![0.0; n], vec![true; n], vec![None; n]);
     let mut scratch = BatchScratch::default();
     loop {
-        for (flag, member) in active.iter_mut().zip(&members) {
-            *flag = member.remaining > 0 && member.outcome.is_ok();
+        // Ended loops (and any that has no tick to run) make room for the next.
+        let mut i = 0;
+        while i < members.len() {
+            if members[i].remaining > 0 && members[i].outcome.is_ok() {
+                i += 1;
+                continue;
+            }
+            let ended = match waiting.next() {
+                Some(next) => std::mem::replace(&mut members[i], next),
+                None => members.swap_remove(i),
+            };
+            done.push((ended.index, ended.outcome));
         }
-        if !active.contains(&true) {
+        let together = members.len();
+        if together == 0 {
             break;
         }
-        tick_batch(&mut members, &residuals, &active, &mut reports, &mut scratch);
+        tick_batch(&mut members, &residuals[..together], &active[..together], &mut reports[..together], &mut scratch);
         for (member, report) in members.iter_mut().zip(reports.iter_mut()) {
             match (report.take(), &mut member.outcome) {
                 (Some(Ok(report)), Ok(cycles)) => {
@@ -116,7 +136,7 @@ fn run_share<C: Controller>(share: Vec<(usize, ClosedLoop<C>, u64)>) -> Vec<(usi
             }
         }
     }
-    members.into_iter().map(|member| (member.index, member.outcome)).collect()
+    done
 }
 
 #[cfg(test)]
@@ -125,9 +145,9 @@ mod tests {
     use crate::closed_loop::sim::SimConfig;
     use crate::control::gains::ControllerGains;
     use crate::control::{AnyController, ControllerKind, ControllerOptions};
-    use crate::physics::sensors::Readings;
     use crate::physics::ode::Method;
     use crate::physics::params::Params;
+    use crate::physics::sensors::Readings;
     use crate::physics::sensors::SensorConfig;
     use crate::reference::{CycleSpec, LiftSchedule};
 
@@ -154,31 +174,35 @@ mod tests {
     }
 
     /// Loops of different controllers, sensors, integrators, speeds and
-    /// lengths; loop 4 fails in its first cycle.
+    /// lengths; loop 4 fails in its first cycle. More than [`MAX_TOGETHER`]
+    /// of them, so that ended loops make room for waiting ones.
     fn run(i: usize) -> LoopRun<Failing> {
         let p = Params::default();
         let kind = [ControllerKind::Bif, ControllerKind::Pid, ControllerKind::NoBif][i % 3];
         let options = if i % 2 == 0 { ControllerOptions::v2() } else { ControllerOptions::default() };
         let controller = AnyController::with_options(kind, p, &ControllerGains::matched(), options).unwrap();
         let fails_at = if i == 4 { 0.03 } else { f64::INFINITY };
-        let spec = CycleSpec::paper(if i == 5 { 600.0 } else { 1200.0 }, 0.012 - 0.001 * i as f64);
+        let spec = CycleSpec::paper(if i == 5 { 600.0 } else { 1200.0 }, 0.012 - 0.0003 * i as f64);
         let (method, substeps) = if i % 3 == 0 { (Method::Rk4, 8) } else { (Method::Ros2, 2) };
         let sensors = if i % 2 == 0 { SensorConfig::realistic() } else { SensorConfig::ideal() };
         let config = SimConfig { sensors, method, substeps, noise_seed: i as u64, ..SimConfig::default() };
-        let sim = ClosedLoop::new(p, Failing { controller, fails_at }, LiftSchedule::steady(spec).unwrap(), config).unwrap();
+        let sim =
+            ClosedLoop::new(p, Failing { controller, fails_at }, LiftSchedule::steady(spec).unwrap(), config).unwrap();
         LoopRun { sim, cycles: 1 + (i as u64 % 2) }
     }
 
     #[test]
     fn a_batched_run_gives_each_loop_s_cycles_bit_for_bit_as_alone() {
-        let alone: Vec<_> = (0..7).map(run).map(|mut r| r.sim.run_cycles(r.cycles, None)).collect();
+        const LOOPS: usize = MAX_TOGETHER + 5;
+        let alone: Vec<_> = (0..LOOPS).map(run).map(|mut r| r.sim.run_cycles(r.cycles, None)).collect();
         for threads in [1, 2, 3] {
-            let together = run_cycles_batched((0..7).map(run).collect(), threads);
+            let together = run_cycles_batched((0..LOOPS).map(run).collect(), threads);
             // Debug prints every f64 exactly (shortest round trip).
             assert_eq!(format!("{together:?}"), format!("{alone:?}"), "{threads} threads");
         }
         let completed: Vec<_> = alone.iter().map(|r| r.as_ref().map(Vec::len).ok()).collect();
-        assert_eq!(completed, [Some(1), Some(2), Some(1), Some(2), None, Some(2), Some(1)]);
+        let expected: Vec<_> = (0..LOOPS).map(|i| (i != 4).then_some(1 + i % 2)).collect();
+        assert_eq!(completed, expected);
     }
 
     #[test]

@@ -10,6 +10,7 @@ use crate::closed_loop::metrics::CycleMetrics;
 use crate::closed_loop::sim::{ClosedLoop, SimConfig};
 use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
 use crate::error::Result;
+use crate::experiments::batch::{run_cycles_batched, LoopRun};
 use crate::experiments::tuning::ILC_LEARNING_CYCLES;
 use crate::physics::params::Params;
 use crate::physics::sensors::SensorConfig;
@@ -93,12 +94,25 @@ impl Case {
         options: ControllerOptions,
         config: SimConfig,
     ) -> Result<Vec<CycleMetrics>> {
+        let (mut run, unscored) = self.closed_loop(kind, params, gains, options, config)?;
+        let completed = run.sim.run_cycles(run.cycles, None)?;
+        Ok(completed.into_iter().skip(unscored).collect())
+    }
+
+    /// The closed loop [`Self::run`] runs, and how many of its cycles are not scored.
+    fn closed_loop(
+        &self,
+        kind: ControllerKind,
+        params: &Params,
+        gains: &ControllerGains,
+        options: ControllerOptions,
+        config: SimConfig,
+    ) -> Result<(LoopRun<AnyController>, usize)> {
         let (cycles, unscored) = self.schedule_for(kind);
         let total = cycles.len() as u64;
         let controller = AnyController::with_options(kind, *params, gains, options)?;
-        let mut sim = ClosedLoop::new(*params, controller, LiftSchedule::new(cycles)?, config)?;
-        let completed = sim.run_cycles(total, None)?;
-        Ok(completed.into_iter().skip(unscored).collect())
+        let sim = ClosedLoop::new(*params, controller, LiftSchedule::new(cycles)?, config)?;
+        Ok((LoopRun { sim, cycles: total }, unscored))
     }
 
     /// [`Self::run`] on noise seeds 0..`seeds` of `sensors` (the other settings
@@ -112,13 +126,55 @@ impl Case {
         sensors: SensorConfig,
         seeds: u64,
     ) -> Result<Vec<CycleMetrics>> {
-        let mut cycles = Vec::new();
-        for seed in 0..seeds {
-            let config = SimConfig { sensors, noise_seed: seed, ..SimConfig::default() };
-            cycles.extend(self.run(kind, params, gains, options, config)?);
-        }
-        Ok(cycles)
+        let job = CaseJob { case: self, kind, options, sensors };
+        run_jobs(&[job], params, gains, seeds, 1).pop().expect("one job")
     }
+}
+
+/// One row of an experiment's table: a case with one controller, its
+/// options and sensors, run on every noise seed.
+#[derive(Debug, Clone, Copy)]
+pub struct CaseJob<'a> {
+    pub case: &'a Case,
+    pub kind: ControllerKind,
+    pub options: ControllerOptions,
+    pub sensors: SensorConfig,
+}
+
+/// Each job's scored cycles pooled over noise seeds 0..`seeds`, as
+/// [`Case::run_seeds`] gives them, bit for bit; every job's loops run
+/// together on `threads` threads ([`run_cycles_batched`]). A job whose
+/// controller or any of whose runs fails gives its first error.
+pub fn run_jobs(
+    jobs: &[CaseJob<'_>],
+    params: &Params,
+    gains: &ControllerGains,
+    seeds: u64,
+    threads: usize,
+) -> Vec<Result<Vec<CycleMetrics>>> {
+    let mut pooled: Vec<Result<Vec<CycleMetrics>>> = jobs.iter().map(|_| Ok(Vec::new())).collect();
+    let (mut runs, mut owners) = (Vec::new(), Vec::new());
+    for (j, job) in jobs.iter().enumerate() {
+        for seed in 0..seeds {
+            let config = SimConfig { sensors: job.sensors, noise_seed: seed, ..SimConfig::default() };
+            match job.case.closed_loop(job.kind, params, gains, job.options, config) {
+                Ok((run, unscored)) => {
+                    runs.push(run);
+                    owners.push((j, unscored));
+                }
+                Err(error) if pooled[j].is_ok() => pooled[j] = Err(error),
+                Err(_) => {}
+            }
+        }
+    }
+    for ((j, unscored), outcome) in owners.into_iter().zip(run_cycles_batched(runs, threads)) {
+        match (outcome, &mut pooled[j]) {
+            (Ok(cycles), Ok(pool)) => pool.extend(cycles.into_iter().skip(unscored)),
+            (Err(error), Ok(_)) => pooled[j] = Err(error),
+            _ => {}
+        }
+    }
+    pooled
 }
 
 /// One row of the paper-case table (exactly the keys `paper_cases --json` prints).

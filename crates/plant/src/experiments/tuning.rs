@@ -52,7 +52,7 @@ use crate::control::ilc::IlcSettings;
 use crate::control::pid::PidGains;
 use crate::control::{AnyController, ControllerKind, ControllerOptions};
 use crate::error::{Error, Result};
-use crate::experiments::batch::{run_cycles_batched, LoopRun};
+use crate::experiments::batch::LoopRun;
 use crate::physics::ode::Method;
 use crate::physics::params::Params;
 use crate::physics::plant::Model;
@@ -259,8 +259,10 @@ impl TuningObjective {
     }
 
     /// The objective \[mm\] of a gain set: the worst cost over the
-    /// scenarios, noise seeds and scored cycles (module docs). The runs go
-    /// together on the machine's threads ([`run_cycles_batched`]).
+    /// scenarios, noise seeds and scored cycles (module docs). Each run has
+    /// a thread of its own: on RK4 x8 the batched runner
+    /// ([`crate::experiments::batch`]) gains less from its lanes than it
+    /// loses to shares of unequal cost (`benches/experiments.rs`).
     pub fn evaluate(&self, gains: &ControllerGains) -> f64 {
         let runs: Result<Vec<LoopRun<AnyController>>> = tuning_cycles()
             .into_iter()
@@ -269,8 +271,14 @@ impl TuningObjective {
             .collect();
         // Gains no controller accepts cost as a failed run.
         let Ok(runs) = runs else { return FAILED_COST_MM };
-        let threads = std::thread::available_parallelism().map_or(1, usize::from);
-        run_cycles_batched(runs, threads).iter().map(|cycles| self.run_cost(cycles)).fold(0.0, f64::max)
+        std::thread::scope(|scope| {
+            let handles: Vec<_> =
+                runs.into_iter().map(|mut run| scope.spawn(move || run.sim.run_cycles(run.cycles, None))).collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().map_or(FAILED_COST_MM, |cycles| self.run_cost(&cycles)))
+                .fold(0.0, f64::max)
+        })
     }
 
     /// One scenario's closed loop with `gains`, its noise seed `seed`.
@@ -390,7 +398,6 @@ pub fn tune_all(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::gains::GainSet;
 
     #[test]
     fn the_rate_rule_start_puts_the_loops_at_their_rates() {
@@ -408,26 +415,6 @@ mod tests {
         assert!((lambda_v * t_v - 0.5).abs() < 1e-9, "lambda_v {lambda_v}");
         // A 1.43 ms valve lag allows loop rates of a few hundred 1/s, the printed gains 53 000.
         assert!((1.3e-3..1.5e-3).contains(&t_v), "T_v {t_v}");
-    }
-
-    #[test]
-    fn the_batched_objective_is_the_worst_of_the_runs_one_by_one() {
-        let objective = TuningObjective {
-            params: Params::default(),
-            kind: ControllerKind::Bif,
-            base: ControllerGains::shipped(GainSet::NoiseMatched, "default-valve").unwrap(),
-            setup: TuningSetup { noise_seeds: 2, ..TuningSetup::noisy() },
-        };
-        let gains = objective.base;
-        let one_by_one = tuning_cycles()
-            .into_iter()
-            .flat_map(|spec| (0..2).map(move |seed| (spec, seed)))
-            .map(|(spec, seed)| {
-                let mut run = objective.closed_loop(&gains, spec, seed).unwrap();
-                objective.run_cost(&run.sim.run_cycles(run.cycles, None))
-            })
-            .fold(0.0, f64::max);
-        assert_eq!(objective.evaluate(&gains).to_bits(), one_by_one.to_bits());
     }
 
     #[test]
