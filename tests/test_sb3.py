@@ -150,3 +150,41 @@ def test_anything_else_raises_naming_what_is_answered() -> None:
     venv.close()
     with pytest.raises(gym.error.ClosedEnvironmentError, match="closed RustVecEnv"):
         venv.get_attr("true_params")
+
+
+def test_monitor_dir_writes_the_monitor_files_of_sb3_s_make_vec_env(tmp_path: Any) -> None:
+    from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+    from stable_baselines3.common.monitor import load_results
+
+    ours = make_vec_env(ID, n_envs=2, seed=4, env_kwargs=QUICK, monitor_dir=tmp_path / "ours")
+    theirs = sb3_make_vec_env(ID, n_envs=2, seed=4, env_kwargs=QUICK, monitor_dir=str(tmp_path / "theirs"))
+    for venv in (ours, theirs):
+        venv.reset()
+        for _ in range(3 * EPISODE):
+            venv.step(np.zeros((2, 1), np.float32))
+        venv.close()
+    names = sorted(p.name for p in (tmp_path / "ours").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "theirs").iterdir()) == ["0.monitor.csv", "1.monitor.csv"]
+    # load_results reads every monitor file of a folder.
+    mine, sb3s = (load_results(str(tmp_path / side)) for side in ("ours", "theirs"))
+    assert list(mine.columns) == list(sb3s.columns)
+    assert len(mine) == len(sb3s) == 6, "three episodes of each copy"
+    assert sorted(mine["l"]) == sorted(sb3s["l"])
+    np.testing.assert_allclose(sorted(mine["r"]), sorted(sb3s["r"]), rtol=1e-5)
+    with pytest.raises(ValueError, match="monitor_dir"):
+        make_vec_env(ID, n_envs=2, monitor=False, monitor_dir=tmp_path / "none")
+
+
+def test_reset_applies_set_options_as_sb3_s_own_vec_env_does() -> None:
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    ours = RustVecEnv(2, **QUICK)
+    theirs = DummyVecEnv([lambda: gym.make(ID, **QUICK)] * 2)
+    for venv in (ours, theirs):
+        venv.set_options({"lift_mm": 8.0})
+        with pytest.raises(ValueError, match="options") as refused:
+            venv.reset()
+        assert refused.value.field == "options"  # type: ignore[attr-defined]
+    # Options are for one reset each; without them the reset goes through.
+    ours.set_options(None)
+    ours.reset()

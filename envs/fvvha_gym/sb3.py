@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import os
 from collections.abc import Iterable, Sequence
 from typing import Any, cast
 
@@ -39,11 +40,13 @@ import numpy as np
 from gymnasium.envs.registration import EnvSpec
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from . import DEFAULT_ENV_ID, _config
-from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, ValveLiftEnv, as_actions
+from ._errors import invalid_input
+from .env import CYCLE_METRIC_NAMES, STEP_INFO_KEYS, ValveLiftEnv, as_actions, check_options
 from .vector import ValveLiftVectorEnv, open_batch, validate_vector_params
 
 #: What ``get_attr`` answers, one value per copy: ``true_params`` (the true
@@ -117,6 +120,10 @@ class RustVecEnv(VecEnv):
 
     def reset(self) -> VecEnvObs:
         vector_env = self._open("reset()")
+        # SB3's set_options: each copy's reset takes them, as each single
+        # environment does, and so refuses any (the environments take none).
+        for options in self._options:
+            check_options(options)
         # No seed given: the first reset draws fresh seeds, later ones continue
         # each copy's stream; a None among seeds continues that copy's.
         seeds = None if all(s is None for s in self._seeds) else cast(Sequence[int], list(self._seeds))
@@ -262,6 +269,7 @@ def make_vec_env(
     env_kwargs: dict[str, Any] | None = None,
     params_per_env: Iterable[Any] | None = None,
     monitor: bool = True,
+    monitor_dir: str | os.PathLike[str] | None = None,
 ) -> VecEnv:
     """A :class:`RustVecEnv` for a registered id (:data:`fvvha_gym.DEFAULT_ENV_ID`
     unless given): its keyword arguments and ``max_episode_steps``, updated
@@ -269,7 +277,12 @@ def make_vec_env(
     seed + i). With `monitor` (the default) it is behind ``VecMonitor``,
     which records each episode's return and length in ``info["episode"]`` for
     SB3's logs (``ep_rew_mean``); attributes of the :class:`RustVecEnv` read
-    through it."""
+    through it. With `monitor_dir`, each copy's episodes also go to
+    ``<monitor_dir>/<i>.monitor.csv``, the file SB3's ``Monitor`` writes for
+    environment i of SB3's ``make_vec_env(monitor_dir=...)``
+    (``stable_baselines3.common.monitor.load_results`` reads them)."""
+    if monitor_dir is not None and not monitor:
+        raise invalid_input("monitor_dir needs monitor=True", field="monitor_dir", value=str(monitor_dir), allowed="None when monitor=False")
     spec = gym.spec(env_id)
     if not str(spec.entry_point).startswith("fvvha_gym"):
         raise ValueError(f"{env_id!r} is not an fvvha_gym environment")
@@ -285,4 +298,32 @@ def make_vec_env(
     venv.env_spec = dataclasses.replace(spec, kwargs=dict(kwargs), max_episode_steps=steps)
     if seed is not None:
         venv.seed(seed)
-    return VecMonitor(venv) if monitor else venv
+    if not monitor:
+        return venv
+    return CopyMonitors(venv, monitor_dir, env_id) if monitor_dir is not None else VecMonitor(venv)
+
+
+class CopyMonitors(VecMonitor):
+    """``VecMonitor`` that also writes each copy's episodes to its own SB3
+    monitor file, ``<monitor_dir>/<i>.monitor.csv`` (a JSON header with
+    ``t_start`` and ``env_id``, then ``r,l,t`` per episode), as SB3's
+    ``Monitor`` does for each environment of its ``make_vec_env``."""
+
+    def __init__(self, venv: VecEnv, monitor_dir: str | os.PathLike[str], env_id: str) -> None:
+        super().__init__(venv)
+        os.makedirs(monitor_dir, exist_ok=True)
+        header: dict[str, float | str] = {"t_start": self.t_start, "env_id": env_id}
+        self.writers = [ResultsWriter(os.path.join(monitor_dir, str(i)), header=header) for i in range(venv.num_envs)]
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = super().step_wait()
+        for i in np.flatnonzero(dones):
+            # Rounded as SB3's Monitor rounds its rows.
+            episode = infos[i]["episode"]
+            self.writers[i].write_row({"r": round(float(episode["r"]), 6), "l": int(episode["l"]), "t": episode["t"]})
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        for writer in self.writers:
+            writer.close()
+        super().close()
