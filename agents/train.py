@@ -178,7 +178,7 @@ def new_record(args: argparse.Namespace) -> RunRecord:
         raise AgentError("--timesteps is required: the hyperparameter entry has no n_timesteps")
     n_envs = args.n_envs or hyperparams.get("n_envs", 8)
     configured = config.constraint if config else None
-    constraint = None
+    constraint: dict[str, Any] | list[dict[str, Any]] | None = None
     if isinstance(configured, list):
         if args.constraint is not None:
             raise AgentError(f"--constraint overrides one constraint; configuration {args.config!r} has {len(configured)}")
