@@ -67,9 +67,10 @@ fn a_batched_tick_is_bit_for_bit_the_single_tick() {
         assert_eq!(format!("{:?}", together), format!("{:?}", alone), "tick {tick}");
     }
     assert!(landings >= LOOPS - 1, "only {landings} landings: the seat contact went untested");
-    // Most loop-substeps of a moving valve go through the lanes.
+    // The lanes are exercised: groups of three or four moving loops of one
+    // method go on them (fewer step alone), here a few percent of the substeps.
     let substeps = (0..LOOPS).map(|i| closed_loop(i).config().substeps as u64).sum::<u64>() * TICKS;
-    assert!(on_lanes as u64 > substeps / 10, "{on_lanes} of {substeps} substeps on lanes");
+    assert!(on_lanes as u64 > substeps / 50, "{on_lanes} of {substeps} substeps on lanes");
 }
 
 #[test]

@@ -30,6 +30,11 @@ pub struct BatchScratch {
     gathered: [Vec<([usize; LANES], ModelLanes)>; 2],
 }
 
+/// The fewest loops a group of lanes takes: a group's step costs about 2.8
+/// single steps (callgrind, whole RK4 substeps), so one or two loops step
+/// faster alone than with spare lanes repeating their work.
+const MIN_ON_LANES: usize = 3;
+
 /// The methods whose whole substeps go on lanes.
 const LANE_METHODS: [Method; 2] = [Method::Ros2, Method::Rk4];
 
@@ -92,6 +97,14 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
         }
         for slot in 0..LANE_METHODS.len() {
             for (g, group) in queues[slot][..queued[slot]].chunks(LANES).enumerate() {
+                if group.len() < MIN_ON_LANES {
+                    for &(i, pieces) in group {
+                        let closed_loop = loops[i].as_mut();
+                        let after = closed_loop.integrate_pieces(&pieces, &mut progress[i]);
+                        closed_loop.complete_substep(after, &mut progress[i]);
+                    }
+                    continue;
+                }
                 let members: [usize; LANES] = std::array::from_fn(|k| group[k.min(group.len() - 1)].0);
                 if gathered[slot].get(g).is_none_or(|&(cached, _)| cached != members) {
                     let coefficients = ModelLanes::gather(members.map(|i| &loops[i].as_ref().model));
@@ -100,7 +113,8 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
                 }
                 integrate_on_lanes(loops, group, LANE_METHODS[slot], &gathered[slot][g].1, progress);
             }
-            on_lanes += queued[slot];
+            let short = queued[slot] % LANES;
+            on_lanes += queued[slot] - if short < MIN_ON_LANES { short } else { 0 };
         }
     }
     for i in 0..n {
