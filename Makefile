@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup develop run demo report sweep test test-quick test-rust test-python fuzz bench bench-python lint tables
+.PHONY: setup develop run demo report sweep test test-quick test-rust test-python test-wheel test-sdist wheel docs docs-serve fuzz bench bench-python lint tables
 
 # The main job: a short training of a residual agent on -v2 and the report of
 # its measured change against BIF and BIF+ILC on -v2, tracking and seating.
@@ -54,12 +54,26 @@ run:
 	$(CARGO) run --release -p fvvha-plant --example paper_cases -- $(V2_CASES)
 
 # A virtual environment with the package (built by maturin from crates/pyenv)
-# and its test and training extras; pip shows what it downloads and builds.
-# torch comes first from PyTorch's CPU-only index (a download of about 0.2 GB)
-# where that index is reachable; where it is not, pip takes PyPI's default torch,
-# whose CUDA libraries (3 GB) make the .venv about 6.5 GB. TORCH_INDEX= skips
-# the CPU attempt.
+# and its extras; pip shows what it downloads and builds. TORCH chooses torch:
+# - cpu (the default): PyTorch's CPU-only build from TORCH_INDEX (a download of
+#   about 0.2 GB) where that index is reachable; where it is not, pip takes
+#   PyPI's default torch, as with cuda;
+# - cuda: PyPI's default torch with its CUDA libraries (3 GB): a .venv of about 7.0 GB;
+# - skip: no torch and no training extras: the environments (numpy, gymnasium)
+#   and maturin only, for users who only need the environments: a .venv of about
+#   0.13 GB; the tests and the agents' commands need one of the others.
+# README.md, "Two commands", repeats these sizes (tests/test_docs_numbers.py).
+TORCH ?= cpu
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
+ifeq ($(TORCH),skip)
+EXTRAS :=
+SETUP_EXTRA_PACKAGES := "maturin>=1.16,<2"
+else ifneq ($(filter $(TORCH),cpu cuda),)
+EXTRAS := [train,test,sweep,docs]
+SETUP_EXTRA_PACKAGES :=
+else
+$(error TORCH=$(TORCH): allowed are cpu, cuda and skip)
+endif
 # `setup` runs once (again when pyproject.toml changes; `rm $(SETUP_STAMP)` forces it);
 # after it `develop` keeps the installed package current with the sources. It builds
 # the core with the edit loop's profile (python-dev: optimized, no LTO), whose
@@ -71,11 +85,15 @@ $(SETUP_STAMP): pyproject.toml
 	@echo "== setup 1/3: virtual environment $(VENV) and a current pip (under a minute)"
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
+ifeq ($(TORCH),cpu)
 	@echo "== setup 2/3: torch, CPU-only build from $(TORCH_INDEX) (about 1 min; nothing to do if torch is installed)"
 	@$(PY) -c "import torch" 2>/dev/null || { test -n "$(TORCH_INDEX)" && $(PY) -m pip install --retries 1 --timeout 20 --index-url $(TORCH_INDEX) torch; } \
 		|| echo "== setup 2/3: $(TORCH_INDEX) cannot be reached: step 3 installs PyPI's default torch with its CUDA libraries (about 3 GB more)"
-	@echo "== setup 3/3: fvvha-gym with its train, test and sweep (Ray Tune, about 1 min more) extras (about 5 min the first time: downloads, then the Rust core's python-dev build; 1-2 min after)"
-	MATURIN_PEP517_ARGS="--profile python-dev" $(PY) -m pip install ".[train,test,sweep]"
+else
+	@echo "== setup 2/3: TORCH=$(TORCH): $(if $(filter skip,$(TORCH)),no torch,PyPI's default torch in step 3)"
+endif
+	@echo "== setup 3/3: fvvha-gym$(EXTRAS) (about 5 min the first time: downloads, then the Rust core's python-dev build; 1-2 min after)"
+	MATURIN_PEP517_ARGS="--profile python-dev" $(PY) -m pip install ".$(EXTRAS)" $(SETUP_EXTRA_PACKAGES)
 	@touch $(BUILD_STAMP) $@
 	@echo "== setup done: $$(du -sh $(VENV) | cut -f1) in $(VENV)"
 
@@ -89,8 +107,9 @@ $(BUILD_STAMP): $(PACKAGE_SOURCES)
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --profile python-dev
 	@touch $@
 
-# Everything CI checks: the Rust tests (unit, physics, accuracy, paper cases, properties) and the Python tests.
-test: test-rust test-python
+# Everything CI checks: the Rust tests (unit, physics, accuracy, paper cases, properties), the
+# Python tests, the wheel on its own (no Rust on PATH) and the documentation site.
+test: test-rust test-python test-wheel docs
 
 test-rust:
 	$(CARGO) test --workspace --locked
@@ -130,6 +149,31 @@ bench-python: setup
 	$(PY) tests/benchmarks/throughput.py
 	$(PY) tests/benchmarks/pickling.py
 	PYTHONPATH=. $(PY) tests/benchmarks/evaluation_autoreset.py
+
+# The distributions users install, in dist/: one abi3 wheel (CPython 3.11 and newer) of the
+# release build, and the sdist. `make test-wheel` checks them.
+wheel: setup
+	rm -rf dist
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin build --release --sdist --out dist
+	$(VENV)/bin/twine check --strict dist/*
+
+# The wheel's contents and size, then the wheel in a fresh virtual environment without
+# Rust on PATH: the quickstart, a newest-id episode, the native-policy example and the
+# tests that need the package only (tests/packaging/check_wheel.py). `make test-sdist`
+# also installs the sdist, which builds the core again from source (about 4 min more).
+test-wheel: wheel
+	$(PY) tests/packaging/check_wheel.py
+test-sdist: wheel
+	$(PY) tests/packaging/check_wheel.py --sdist
+
+# The documentation site, into target/site: docs/ and the API reference from the
+# docstrings and _core.pyi (mkdocs-material, mkdocstrings), with the Rust crate's
+# reference under rust/; warnings are errors.
+docs: setup
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc -p fvvha-plant --no-deps --locked
+	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true ../$(VENV)/bin/mkdocs build --strict
+docs-serve: setup
+	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true ../$(VENV)/bin/mkdocs serve
 
 lint:
 	$(CARGO) fmt --all --check

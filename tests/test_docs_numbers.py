@@ -189,7 +189,7 @@ def test_bif_and_nobif_are_as_close_as_the_readme_says() -> None:
 
 
 def test_the_demo_s_times_are_the_makefile_s_and_add_up() -> None:
-    (cell,) = [row["time, disk (2-core machine)"] for row in tables(section(README, "## Two commands"))[0] if row["command"] == "`make demo`"]
+    (cell,) = [row["time, disk (2-core machine)"] for row in tables(section(README, "## Two commands (from the repository)"))[0] if row["command"] == "`make demo`"]
     fresh, _, setup, after = one(r"about (\S+) min and (\S+) GB from a fresh clone \((\S+) min of it the set-up\); (\S+) min after", cell, "README demo")
     assert one(r"About (\S+) min from a fresh clone \((\S+) of them the set-up\), (\S+) min after", MAKEFILE, "Makefile demo") == (fresh, setup, after)
     (phase_setup,) = one(r"demo 1/3: set-up \(about (\S+) min from a fresh clone", MAKEFILE, "Makefile demo 1/3")
@@ -207,10 +207,9 @@ def test_the_quick_tests_take_the_makefile_s_time() -> None:
 
 
 def test_the_venv_sizes_are_the_makefile_s() -> None:
-    readme = one(r"The `.venv` is about \*\*([\d.]+) GB\*\*:.*?a download of about ([\d.]+) GB,.*?CUDA libraries \(([\d.]+) GB of the ([\d.]+)\)", README, "README .venv")
-    makefile = one(r"a download of about ([\d.]+) GB.*?CUDA libraries \(([\d.]+) GB\) make the .venv about ([\d.]+) GB", MAKEFILE.replace("\n#", ""), "Makefile .venv")
-    total, download, cuda, of_total = readme
-    assert (download, cuda, total) == makefile and of_total == total
+    readme = one(r"a download of about ([\d.]+) GB,.*?CUDA libraries \(([\d.]+) GB\): a `.venv` of about ([\d.]+) GB;.*?a `.venv` of about ([\d.]+) GB", README, "README .venv")
+    makefile = one(r"a download of about ([\d.]+) GB.*?CUDA libraries \(([\d.]+) GB\): a .venv of about ([\d.]+) GB;.*?a .venv of about ([\d.]+) GB", MAKEFILE.replace("\n#", ""), "Makefile .venv")
+    assert readme == makefile
 
 
 def test_the_readme_episode_lengths_are_the_registered_ones() -> None:

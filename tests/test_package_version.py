@@ -2,6 +2,7 @@
 installed distribution and ``fvvha_gym.__version__`` both carry it."""
 
 import importlib.metadata
+import re
 import tomllib
 from pathlib import Path
 
@@ -16,3 +17,5 @@ def test_the_version_is_the_workspace_version_everywhere() -> None:
     assert importlib.metadata.version("fvvha-gym") == workspace
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert "version" not in pyproject and "version" in pyproject["dynamic"]
+    citation = re.search(r"^version: (\S+)$", (ROOT / "CITATION.cff").read_text(), re.MULTILINE)
+    assert citation is not None and citation.group(1) == workspace

@@ -40,6 +40,7 @@ def test_a_pickled_environment_continues_as_the_original_at_any_step() -> None:
     assert abs(sizes[1] - sizes[0]) < 0.02 * sizes[0], sizes
 
 
+@pytest.mark.source_tree
 def test_unpickling_reads_no_files(tmp_path: Path) -> None:
     params = tmp_path / "plant.toml"
     params.write_text("m = 0.2\n")

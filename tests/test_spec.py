@@ -156,6 +156,7 @@ def test_the_closing_term_makes_a_hover_cost_more_than_bif_s_landing() -> None:
     assert zero == 0.0 and plain_hover == pytest.approx(hover - hover_closing)
 
 
+@pytest.mark.source_tree
 def test_the_agents_spec_table_is_what_the_script_computes() -> None:
     from agents import spec_table
 
@@ -163,6 +164,7 @@ def test_the_agents_spec_table_is_what_the_script_computes() -> None:
     assert spec_table.table([0, 1, 2], [1]) in page
 
 
+@pytest.mark.source_tree
 def test_the_check_run_s_spec_table_is_what_the_script_computes() -> None:
     from agents import spec_table
 

@@ -45,6 +45,8 @@ OBS_BOUND: float
 CYCLE_METRIC_NAMES: list[str]
 TERMINATION_REASONS: list[str]
 TRAJECTORY_KEYS: list[str]
+#: The default penalty of a numerical failure, subtracted from the reward of the
+#: step on which the simulation fails (``reward_weights["failure_penalty"]`` sets another).
 DEFAULT_FAILURE_PENALTY: float
 VALUE_ROWS: list[str]
 FLAG_ROWS: list[str]

@@ -1,0 +1,202 @@
+"""The built distributions work on their own: what `make test-wheel` runs
+(after `make wheel`), and CI with it.
+
+    python tests/packaging/check_wheel.py [--sdist]
+
+The wheel (``dist/*.whl``):
+
+1. carries the package and nothing else: the extension module, the stubs,
+   the Python sources and the reference scores, no tests, no agents and no
+   Rust sources, within ``MAX_WHEEL_MB``; it is one abi3 wheel for every
+   CPython from 3.11;
+2. installs into a fresh virtual environment with no Rust toolchain on PATH
+   (numpy and gymnasium come from the index, as for a user);
+3. runs there, outside the source tree: the README's quickstart, a whole
+   episode of the newest id, the native-policy example of
+   docs/native-policies.md (on its shipped policy file), and the tests of
+   ``WHEEL_TESTS``, which need the package only.
+
+With ``--sdist``, the source distribution (``dist/*.tar.gz``) also installs
+into a fresh environment, which builds the Rust core from it, and its
+quickstart runs. It prints the time and the size of each environment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests"))
+from test_docs_snippets import snippets  # noqa: E402  (the pages' snippets, found as that test finds them)
+
+DIST = ROOT / "dist"
+#: The wheel's size limit (1.5 MB at 0.2.0, most of it the extension module).
+MAX_WHEEL_MB = 4.0
+#: What the wheel must hold (under fvvha_gym/).
+REQUIRED = ("__init__.py", "_core.pyi", "py.typed", "reference_scores.json", "env.py", "vector.py", "sb3.py", "agents.py")
+#: Top-level folders of the repository that must not be in it.
+FORBIDDEN = ("tests/", "agents/", "crates/", "docs/", "envs/", "target/")
+#: Test files that need the installed package only (numpy, gymnasium, pytest,
+#: hypothesis), run from a copy outside the source tree, but for their tests
+#: marked slow (CI runs those against the source build) or source_tree.
+WHEEL_TESTS = (
+    "test_api.py",
+    "test_autoreset.py",
+    "test_bad_input.py",
+    "test_cost.py",
+    "test_errors.py",
+    "test_failure_reward.py",
+    "test_panics.py",
+    "test_snapshots.py",
+    "test_spec.py",
+)
+#: The tests' helpers, copied with them.
+TEST_HELPERS = ("conftest.py",)
+NEWEST_EPISODE = """
+import gymnasium as gym
+import numpy as np
+import fvvha_gym
+
+assert fvvha_gym.__file__.startswith({site!r}), fvvha_gym.__file__
+env = gym.make(fvvha_gym.DEFAULT_ENV_ID)
+obs, info = env.reset(seed=0)
+steps, cycles = 0, 0
+while True:
+    obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    steps += 1
+    cycles += "cycle" in info
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+    if terminated or truncated:
+        break
+assert steps == gym.spec(fvvha_gym.DEFAULT_ENV_ID).max_episode_steps, steps
+print(f"{{fvvha_gym.DEFAULT_ENV_ID}}: {{steps}} steps, {{cycles}} cycles, the last spec_met={{info['cycle']['spec_met']}}")
+"""
+
+
+def one(pattern: str) -> Path:
+    found = sorted(DIST.glob(pattern))
+    if len(found) != 1:
+        sys.exit(f"expected one {pattern} in {DIST} (make wheel), found {[p.name for p in found]}")
+    return found[0]
+
+
+def check_contents(wheel: Path) -> None:
+    if "-cp311-abi3-" not in wheel.name:
+        sys.exit(f"{wheel.name} is not an abi3 wheel for CPython >= 3.11")
+    names = zipfile.ZipFile(wheel).namelist()
+    missing = [name for name in REQUIRED if f"fvvha_gym/{name}" not in names]
+    if not any(name.startswith("fvvha_gym/_core.") and name.endswith((".so", ".pyd")) for name in names):
+        missing.append("_core extension module")
+    stray = [name for name in names if name.startswith(FORBIDDEN)]
+    size_mb = wheel.stat().st_size / 1e6
+    print(f"{wheel.name}: {size_mb:.1f} MB, {len(names)} files")
+    if missing or stray or size_mb > MAX_WHEEL_MB:
+        sys.exit(f"wheel contents: missing {missing}, not allowed {stray[:10]}, {size_mb:.1f} MB (limit {MAX_WHEEL_MB})")
+
+
+def without_rust() -> dict[str, str]:
+    """The environment with no directory on PATH that holds cargo, rustc or
+    rustup, and no Rust home: a machine without a Rust toolchain."""
+    env = {key: value for key, value in os.environ.items() if key not in ("CARGO_HOME", "RUSTUP_HOME", "VIRTUAL_ENV", "PYTHONPATH")}
+    keep = [d for d in env.get("PATH", "").split(os.pathsep) if d and not any((Path(d) / tool).exists() for tool in ("cargo", "rustc", "rustup"))]
+    env["PATH"] = os.pathsep.join(keep)
+    return env
+
+
+def fresh_venv(folder: Path, env: dict[str, str]) -> Path:
+    subprocess.run([sys.executable, "-m", "venv", str(folder)], check=True, env=env)
+    return folder / "bin" / "python"
+
+
+def run(python: Path, code: str, cwd: Path, env: dict[str, str], what: str) -> None:
+    done = subprocess.run([str(python), "-c", code], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    if done.returncode != 0:
+        sys.exit(f"{what} failed:\n{done.stdout[-2000:]}\n{done.stderr[-3000:]}")
+    print(f"{what}: ok  {done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ''}")
+
+
+def size_mb(folder: Path) -> float:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) / 1e6
+
+
+def snippet(page: str) -> str:
+    """The first Python snippet of `page` (a path from the repository root)."""
+    return next(code for where, code in snippets() if where.startswith(page + ":"))
+
+
+def pytest_config(folder: Path) -> None:
+    """The repository's pytest settings (pyproject.toml) for the copied tests, without its paths."""
+    options = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    lines = ["[pytest]", f"addopts = {options['addopts']}", "markers ="]
+    lines += [f"    {marker}" for marker in options["markers"]]
+    lines += ["filterwarnings ="] + [f"    {entry}" for entry in options["filterwarnings"]]
+    (folder / "pytest.ini").write_text("\n".join(lines) + "\n")
+
+
+def check_wheel(wheel: Path, work: Path) -> None:
+    env = without_rust()
+    start = time.perf_counter()
+    python = fresh_venv(work / "venv", env)
+    if subprocess.run([str(python), "-c", "import shutil, sys; sys.exit(any(shutil.which(t) for t in ('cargo', 'rustc')))"], env=env).returncode:
+        sys.exit("a Rust toolchain is still on PATH")
+    subprocess.run([str(python), "-m", "pip", "install", "-q", str(wheel), "pytest", "hypothesis"], check=True, env=env)
+    installed_s = time.perf_counter() - start
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], env=env, capture_output=True, text=True, check=True).stdout.strip()
+    print(f"fresh environment with the wheel, numpy, gymnasium, pytest and hypothesis: {installed_s:.0f} s, {size_mb(work / 'venv'):.0f} MB")
+    outside = work / "user"
+    outside.mkdir()
+    run(python, snippet("README.md"), outside, env, "README quickstart")
+    run(python, NEWEST_EPISODE.format(site=site), outside, env, "newest id, one episode")
+    example = snippet("docs/native-policies.md")
+    policy = "agents/results/residual/policy.safetensors"
+    if policy not in example:
+        sys.exit(f"docs/native-policies.md's example no longer loads {policy}: update {Path(__file__).name}")
+    (outside / policy).parent.mkdir(parents=True)
+    shutil.copy(ROOT / policy, outside / policy)
+    run(python, example, outside, env, "native-policy example")
+    tests = work / "tests"
+    tests.mkdir()
+    for name in WHEEL_TESTS + TEST_HELPERS:
+        shutil.copy(ROOT / "tests" / name, tests / name)
+    pytest_config(tests)
+    done = subprocess.run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow and not source_tree"], cwd=tests, env=env)
+    if done.returncode != 0:
+        sys.exit(f"the package's own tests failed against the wheel ({len(WHEEL_TESTS)} files)")
+
+
+def check_sdist(sdist: Path, work: Path) -> None:
+    start = time.perf_counter()
+    env = {key: value for key, value in os.environ.items() if key not in ("VIRTUAL_ENV", "PYTHONPATH")}
+    # The repository's build folder: the dependencies' release builds are reused, the two crates build again.
+    env["CARGO_TARGET_DIR"] = str(ROOT / "target")
+    python = fresh_venv(work / "venv-sdist", env)
+    subprocess.run([str(python), "-m", "pip", "install", "-q", str(sdist)], check=True, env=env)
+    print(f"fresh environment from the sdist (the Rust core built from it): {time.perf_counter() - start:.0f} s, {size_mb(work / 'venv-sdist'):.0f} MB")
+    outside = work / "user-sdist"
+    outside.mkdir()
+    run(python, snippet("README.md"), outside, env, "README quickstart (sdist)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sdist", action="store_true", help="also install the sdist (a release build of the core)")
+    args = parser.parse_args()
+    wheel = one("fvvha_gym-*.whl")
+    check_contents(wheel)
+    with tempfile.TemporaryDirectory(prefix="fvvha-wheel-") as folder:
+        check_wheel(wheel, Path(folder))
+        if args.sdist:
+            check_sdist(one("fvvha_gym-*.tar.gz"), Path(folder))
+
+
+if __name__ == "__main__":
+    main()
