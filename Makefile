@@ -170,7 +170,7 @@ test-sdist: wheel
 # docstrings and _core.pyi (mkdocs-material, mkdocstrings), with the Rust crate's
 # reference under rust/; warnings are errors.
 docs: setup
-	RUSTDOCFLAGS="-D warnings" $(CARGO) doc -p fvvha-plant --no-deps --locked
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps --locked
 	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true ../$(VENV)/bin/mkdocs build --strict
 docs-serve: setup
 	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true ../$(VENV)/bin/mkdocs serve
