@@ -15,6 +15,8 @@ pub mod crossings;
 pub mod paper;
 
 use std::borrow::Cow;
+use std::sync::atomic::AtomicU64;
+use std::sync::atomic::Ordering::Relaxed;
 
 use serde::{Deserialize, Serialize};
 
@@ -149,10 +151,34 @@ impl CycleAt {
 /// A sequence of engine cycles; after the last listed cycle the last one
 /// repeats forever. One entry gives the paper's steady cases; several give
 /// cycle-to-cycle changes of lift and engine speed (transient cases 3, 4).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct LiftSchedule {
     cycles: Vec<CycleSpec>,
     starts: Vec<f64>,
+    /// The index of the cycle [`cycle_at`](Self::cycle_at) found last: a
+    /// closed loop asks for the same cycle tick after tick, which is then
+    /// confirmed by comparisons instead of found again by a division and a
+    /// `floor` (the same values: see `cached_cycle`). Atomic so that a
+    /// schedule stays `Sync`; a relaxed load or store is a plain move.
+    #[serde(skip)]
+    last_found: AtomicU64,
+}
+
+impl Clone for LiftSchedule {
+    fn clone(&self) -> Self {
+        Self {
+            cycles: self.cycles.clone(),
+            starts: self.starts.clone(),
+            last_found: AtomicU64::new(self.last_found.load(Relaxed)),
+        }
+    }
+}
+
+/// Two schedules are equal when their cycles are: the lookup cache is not part of one.
+impl PartialEq for LiftSchedule {
+    fn eq(&self, other: &Self) -> bool {
+        self.cycles == other.cycles && self.starts == other.starts
+    }
 }
 
 impl LiftSchedule {
@@ -169,7 +195,7 @@ impl LiftSchedule {
             starts.push(t);
             t += c.period();
         }
-        Ok(Self { cycles, starts })
+        Ok(Self { cycles, starts, last_found: AtomicU64::new(0) })
     }
 
     pub fn steady(spec: CycleSpec) -> Result<Self> {
@@ -183,6 +209,47 @@ impl LiftSchedule {
     /// The cycle containing time `t` (t < 0 belongs to cycle 0).
     #[inline]
     pub fn cycle_at(&self, t: f64) -> CycleAt {
+        if let Some(cycle) = self.cached_cycle(self.last_found.load(Relaxed), t) {
+            return cycle;
+        }
+        let cycle = self.find_cycle(t);
+        self.last_found.store(cycle.index, Relaxed);
+        cycle
+    }
+
+    /// Cycle `index` if `t` certainly lies in it, with the values
+    /// [`find_cycle`](Self::find_cycle) gives; None where that is not certain.
+    /// A listed cycle is confirmed by the comparisons its search makes. A
+    /// repeat of the last one is confirmed when `t` lies inside it by more
+    /// than a margin at both ends: a 1e-9 share of the period, plus a 1e-12
+    /// share of the time since the last listed cycle began, far above the
+    /// rounding of the search's subtraction and division (a few 1e-16 of
+    /// that time), so that its `floor` would give the same count; the start
+    /// is then computed by the search's formula.
+    #[inline]
+    fn cached_cycle(&self, index: u64, t: f64) -> Option<CycleAt> {
+        let last = self.cycles.len() - 1;
+        if let Ok(listed) = usize::try_from(index) {
+            if listed < last {
+                let inside = self.starts[listed] <= t && t < self.starts[listed + 1];
+                return inside.then(|| CycleAt { index, start: self.starts[listed], spec: self.cycles[listed] });
+            }
+        }
+        let spec = self.cycles[last];
+        let period = spec.period();
+        let extra = (index - last as u64) as f64;
+        let since_last = t - self.starts[last];
+        let into = since_last - extra * period;
+        let margin = 1e-9 * period + 1e-12 * since_last.abs();
+        (into > margin && into < period - margin).then(|| CycleAt {
+            index,
+            start: self.starts[last] + extra * period,
+            spec,
+        })
+    }
+
+    /// The cycle containing time `t`, searched for.
+    fn find_cycle(&self, t: f64) -> CycleAt {
         let last = self.cycles.len() - 1;
         let listed = self.starts.partition_point(|&s| s <= t).saturating_sub(1);
         if listed < last {
@@ -223,6 +290,30 @@ impl LiftSchedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `cycle_at` (with its cache) gives what the search gives, bit for bit,
+    /// tick after tick across cycle ends, at cycle ends exactly, at jumps back
+    /// and forth, before 0 and far out, on a steady and a changing schedule.
+    #[test]
+    fn the_cached_cycle_is_the_searched_one() {
+        let steady = LiftSchedule::steady(spec()).unwrap();
+        let changing =
+            LiftSchedule::new(vec![spec(), CycleSpec::paper(120.0, 0.008), CycleSpec::paper(600.0, 0.005)]).unwrap();
+        for schedule in [&steady, &changing] {
+            let mut times: Vec<f64> = (0..400_000).map(|k| k as f64 * 20e-6 - 0.01).collect();
+            for index in 0..200 {
+                let start = schedule.cycle_start(index);
+                times.extend([start, start.next_down(), start.next_up(), start + 1e-12, start - 1e-12]);
+            }
+            times.extend([1e3, 0.05, 1e6 + 0.05, 7.3, -5.0, 1e9, 3.0, f64::MIN_POSITIVE]);
+            for t in times {
+                let (cached, searched) = (schedule.cycle_at(t), schedule.find_cycle(t));
+                assert_eq!(cached.index, searched.index, "t = {t}");
+                assert_eq!(cached.start.to_bits(), searched.start.to_bits(), "t = {t}");
+                assert_eq!(cached.spec, searched.spec, "t = {t}");
+            }
+        }
+    }
 
     fn spec() -> CycleSpec {
         CycleSpec::paper(1200.0, 0.012)
