@@ -105,6 +105,20 @@ residual-v3-parts:
     - *spec_constraint
     - {part: cost_late_closing, budget: 0.86, learning_rate: 20.0, update_every: 10000, multiplier: 0.0, max_multiplier: 100.0}
 
+# The check run at a discount that sees the closing: residual-v3 with gamma
+# 0.995 a step (a horizon of 200 steps, 40 ms) instead of 0.98 (50 steps,
+# 10 ms). At 0.98 a step off the seat 20 ms (100 steps) after a decision
+# weighs 0.13 of its reward in that decision's value, at 0.995 0.61; the -v3
+# reward itself, undiscounted, ranks BIF above the late-closing check runs
+# (docs/agents-results.md).
+residual-v3-horizon:
+  <<: *sac_v2
+  description: the check run with a discount of 0.995 a step (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3}
+  override: {initial_action_scale: 0.01, gamma: 0.995}
+  constraint: *spec_constraint
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1

@@ -170,3 +170,12 @@ def test_the_check_run_s_spec_table_is_what_the_script_computes() -> None:
 
     page = (ROOT / "docs" / "agents-results.md").read_text()
     assert spec_table.table([], spec_table.CHECK_NOISE_SEEDS, spec_table.CHECK_POLICIES) in page
+
+
+@pytest.mark.source_tree
+@pytest.mark.slow
+def test_the_check_runs_returns_table_is_what_the_script_computes() -> None:
+    from agents import spec_table
+
+    page = (ROOT / "docs" / "agents-results.md").read_text()
+    assert spec_table.returns_table(spec_table.CHECK_NOISE_SEEDS, spec_table.CHECK_POLICIES) in page
