@@ -151,7 +151,8 @@ bench-python: setup
 	PYTHONPATH=. $(PY) tests/benchmarks/evaluation_autoreset.py
 
 # The distributions users install, in dist/: one abi3 wheel (CPython 3.11 and newer) of the
-# release build, and the sdist. `make test-wheel` checks them.
+# release build, and the sdist; maturin builds the wheel from the unpacked sdist, so the
+# sdist is known to build. `make test-wheel` checks them.
 wheel: setup
 	rm -rf dist
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin build --release --sdist --out dist

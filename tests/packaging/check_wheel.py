@@ -16,9 +16,11 @@ The wheel (``dist/*.whl``):
    docs/native-policies.md (on its shipped policy file), and the tests of
    ``WHEEL_TESTS``, which need the package only.
 
-With ``--sdist``, the source distribution (``dist/*.tar.gz``) also installs
-into a fresh environment, which builds the Rust core from it, and its
-quickstart runs. It prints the time and the size of each environment.
+The sdist (``dist/*.tar.gz``) holds what builds the core and nothing else
+(``make wheel`` builds the wheel from it, so it is known to build). With
+``--sdist`` it also installs into a fresh environment, which builds the
+Rust core from it again, and the quickstart runs there. It prints the time
+and the size of each environment.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 import tomllib
@@ -45,6 +48,10 @@ MAX_WHEEL_MB = 4.0
 REQUIRED = ("__init__.py", "_core.pyi", "py.typed", "reference_scores.json", "env.py", "vector.py", "sb3.py", "agents.py")
 #: Top-level folders of the repository that must not be in it.
 FORBIDDEN = ("tests/", "agents/", "crates/", "docs/", "envs/", "target/")
+#: What the sdist must hold to build the core (under fvvha_gym-<version>/),
+#: and what it must not: the agents' results, the tests and the docs.
+SDIST_REQUIRED = ("pyproject.toml", "Cargo.toml", "Cargo.lock", "crates/plant/Cargo.toml", "crates/pyenv/Cargo.toml", "envs/fvvha_gym/__init__.py", "README.md", "LICENSE")
+SDIST_FORBIDDEN = ("agents/", "tests/", "docs/", "target/")
 #: Test files that need the installed package only (numpy, gymnasium, pytest,
 #: hypothesis), run from a copy outside the source tree, but for their tests
 #: marked slow (CI runs those against the source build) or source_tree.
@@ -101,6 +108,16 @@ def check_contents(wheel: Path) -> None:
     print(f"{wheel.name}: {size_mb:.1f} MB, {len(names)} files")
     if missing or stray or size_mb > MAX_WHEEL_MB:
         sys.exit(f"wheel contents: missing {missing}, not allowed {stray[:10]}, {size_mb:.1f} MB (limit {MAX_WHEEL_MB})")
+
+
+def check_sdist_contents(sdist: Path) -> None:
+    with tarfile.open(sdist) as archive:
+        names = [name.split("/", 1)[1] for name in archive.getnames() if "/" in name]
+    missing = [name for name in SDIST_REQUIRED if name not in names]
+    stray = [name for name in names if name.startswith(SDIST_FORBIDDEN)]
+    print(f"{sdist.name}: {sdist.stat().st_size / 1e6:.1f} MB, {len(names)} files")
+    if missing or stray:
+        sys.exit(f"sdist contents: missing {missing}, not allowed {stray[:10]}")
 
 
 def without_rust() -> dict[str, str]:
@@ -192,6 +209,7 @@ def main() -> None:
     args = parser.parse_args()
     wheel = one("fvvha_gym-*.whl")
     check_contents(wheel)
+    check_sdist_contents(one("fvvha_gym-*.tar.gz"))
     with tempfile.TemporaryDirectory(prefix="fvvha-wheel-") as folder:
         check_wheel(wheel, Path(folder))
         if args.sdist:
