@@ -6,8 +6,9 @@
 //! lanes (structure of arrays, `ModelLanes`), stepped by the same
 //! [`ros2::step`] or [`rk4::step`] on [`F64x4`], and scattered back. The
 //! held-valve substeps, substeps split at a spool stop or dead-band edge, the
-//! seat contact and the other methods take the single-loop path. Every lane computes the bits its
-//! loop computes alone, so a loop's trajectory does not depend on the batch.
+//! seat contact and the other methods take the single-loop path. Every lane
+//! computes the bits its loop computes alone, so a loop's trajectory does not
+//! depend on the batch.
 
 use crate::closed_loop::sim::{ClosedLoop, Pieces, Substep, TickProgress, TickReport, TickStart};
 use crate::control::Controller;
@@ -89,19 +90,14 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
                     queues[slot][queued[slot]] = (i, pieces);
                     queued[slot] += 1;
                 }
-                (Substep::Integrate(pieces), _) => {
-                    let after = closed_loop.integrate_pieces(&pieces, &mut progress[i]);
-                    closed_loop.complete_substep(after, &mut progress[i]);
-                }
+                (Substep::Integrate(pieces), _) => step_alone(closed_loop, &pieces, &mut progress[i]),
             }
         }
         for slot in 0..LANE_METHODS.len() {
             for (g, group) in queues[slot][..queued[slot]].chunks(LANES).enumerate() {
                 if group.len() < MIN_ON_LANES {
                     for &(i, pieces) in group {
-                        let closed_loop = loops[i].as_mut();
-                        let after = closed_loop.integrate_pieces(&pieces, &mut progress[i]);
-                        closed_loop.complete_substep(after, &mut progress[i]);
+                        step_alone(loops[i].as_mut(), &pieces, &mut progress[i]);
                     }
                     continue;
                 }
@@ -123,6 +119,12 @@ pub fn tick_batch<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<C>>>
         }
     }
     on_lanes
+}
+
+/// One loop's substep integrated by the single-loop path.
+fn step_alone<C: Controller>(closed_loop: &mut ClosedLoop<C>, pieces: &Pieces, progress: &mut TickProgress) {
+    let after = closed_loop.integrate_pieces(pieces, progress);
+    closed_loop.complete_substep(after, progress);
 }
 
 /// A loop is its own owner, for [`tick_batch`] on a slice of loops.
