@@ -189,7 +189,7 @@ def test_bif_and_nobif_are_as_close_as_the_readme_says() -> None:
 
 
 def test_the_demo_s_times_are_the_makefile_s_and_add_up() -> None:
-    (cell,) = [row["time, disk (2-core machine)"] for row in tables(section(README, "## Two commands (from the repository)"))[0] if row["command"] == "`make demo`"]
+    (cell,) = [row["time, disk (2-core machine)"] for row in tables(section(README, "## Two commands"))[0] if row["command"] == "`make demo`"]
     fresh, _, setup, after = one(r"about (\S+) min and (\S+) GB from a fresh clone \((\S+) min of it the set-up\); (\S+) min after", cell, "README demo")
     assert one(r"About (\S+) min from a fresh clone \((\S+) of them the set-up\), (\S+) min after", MAKEFILE, "Makefile demo") == (fresh, setup, after)
     (phase_setup,) = one(r"demo 1/3: set-up \(about (\S+) min from a fresh clone", MAKEFILE, "Makefile demo 1/3")
