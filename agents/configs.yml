@@ -119,6 +119,17 @@ residual-v3-horizon:
   override: {initial_action_scale: 0.01, gamma: 0.995}
   constraint: *spec_constraint
 
+# The same on the nominal plant only (nominal_share 1): whether the
+# randomized plants are what keeps SAC from BIF's closing on the nominal
+# cases the check scores (a diagnostic of the check, not its settings).
+residual-v3-nominal:
+  <<: *sac_v2
+  description: the check run with a discount of 0.995 a step, on the nominal plant only (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 1.0}
+  override: {initial_action_scale: 0.01, gamma: 0.995}
+  constraint: *spec_constraint
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1
