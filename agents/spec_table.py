@@ -110,8 +110,9 @@ def case_return(policy: Path | None, rpm: float, lift_mm: float, noise_seeds: Se
         obs, info = env.reset(seed=seed)
         cycle = dict.fromkeys(RETURN_TERMS, 0.0)
         ended, done = 0, False
+        residual_zero = np.zeros(1, np.float32)  # BIF: the residual id's one action entry at 0
         while not done:
-            action = native.predict(obs) if native is not None else np.zeros(env.action_space.shape, np.float32)
+            action = native.predict(obs) if native is not None else residual_zero
             obs, _, terminated, truncated, info = env.step(action)
             for term in RETURN_TERMS:
                 cycle[term] += info[term]
