@@ -161,11 +161,13 @@ wheel: setup
 # The wheel's contents and size, then the wheel in a fresh virtual environment without
 # Rust on PATH: the quickstart, a newest-id episode, the native-policy example and the
 # tests that need the package only (tests/packaging/check_wheel.py). `make test-sdist`
-# also installs the sdist, which builds the core again from source (about 4 min more).
+# also installs the sdist, which builds the core again from source (about 2 min more).
+# WHEEL_PYTHONS: more CPython interpreters (3.11 or newer) to run the same wheel on.
+WHEEL_PYTHONS ?=
 test-wheel: wheel
-	$(PY) tests/packaging/check_wheel.py
+	$(PY) tests/packaging/check_wheel.py $(foreach python,$(WHEEL_PYTHONS),--python $(python))
 test-sdist: wheel
-	$(PY) tests/packaging/check_wheel.py --sdist
+	$(PY) tests/packaging/check_wheel.py --sdist $(foreach python,$(WHEEL_PYTHONS),--python $(python))
 
 # The documentation site, into target/site: docs/ and the API reference from the
 # docstrings and _core.pyi (mkdocs-material, mkdocstrings), with the Rust crate's

@@ -1,7 +1,7 @@
 """The built distributions work on their own: what `make test-wheel` runs
 (after `make wheel`), and CI with it.
 
-    python tests/packaging/check_wheel.py [--sdist]
+    python tests/packaging/check_wheel.py [--sdist] [--python INTERPRETER ...]
 
 The wheel (``dist/*.whl``):
 
@@ -19,8 +19,10 @@ The wheel (``dist/*.whl``):
 The sdist (``dist/*.tar.gz``) holds what builds the core and nothing else
 (``make wheel`` builds the wheel from it, so it is known to build). With
 ``--sdist`` it also installs into a fresh environment, which builds the
-Rust core from it again, and the quickstart runs there. It prints the time
-and the size of each environment.
+Rust core from it again, and the quickstart runs there. Each ``--python
+INTERPRETER`` runs the quickstart and the episode with the same wheel on
+another CPython (3.11 or newer), in a fresh environment of its own. It
+prints the time and the size of each environment.
 """
 
 from __future__ import annotations
@@ -129,8 +131,8 @@ def without_rust() -> dict[str, str]:
     return env
 
 
-def fresh_venv(folder: Path, env: dict[str, str]) -> Path:
-    subprocess.run([sys.executable, "-m", "venv", str(folder)], check=True, env=env)
+def fresh_venv(folder: Path, env: dict[str, str], interpreter: str = sys.executable) -> Path:
+    subprocess.run([interpreter, "-m", "venv", str(folder)], check=True, env=env)
     return folder / "bin" / "python"
 
 
@@ -190,6 +192,20 @@ def check_wheel(wheel: Path, work: Path) -> None:
         sys.exit(f"the package's own tests failed against the wheel ({len(WHEEL_TESTS)} files)")
 
 
+def check_other_python(wheel: Path, work: Path, interpreter: str) -> None:
+    """The same wheel on another CPython (abi3): the quickstart and a newest-id episode."""
+    env = without_rust()
+    folder = Path(tempfile.mkdtemp(prefix="venv-", dir=work))
+    python = fresh_venv(folder, env, interpreter)
+    version = subprocess.run([str(python), "-c", "import sys; print(sys.version.split()[0])"], env=env, capture_output=True, text=True, check=True).stdout.strip()
+    subprocess.run([str(python), "-m", "pip", "install", "-q", str(wheel)], check=True, env=env)
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], env=env, capture_output=True, text=True, check=True).stdout.strip()
+    outside = folder / "user"
+    outside.mkdir()
+    run(python, snippet("README.md"), outside, env, f"README quickstart (Python {version})")
+    run(python, NEWEST_EPISODE.format(site=site), outside, env, f"newest id, one episode (Python {version})")
+
+
 def check_sdist(sdist: Path, work: Path) -> None:
     start = time.perf_counter()
     env = {key: value for key, value in os.environ.items() if key not in ("VIRTUAL_ENV", "PYTHONPATH")}
@@ -206,12 +222,15 @@ def check_sdist(sdist: Path, work: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sdist", action="store_true", help="also install the sdist (a release build of the core)")
+    parser.add_argument("--python", action="append", default=[], metavar="INTERPRETER", help="also run the wheel on this CPython (3.11 or newer; repeatable)")
     args = parser.parse_args()
     wheel = one("fvvha_gym-*.whl")
     check_contents(wheel)
     check_sdist_contents(one("fvvha_gym-*.tar.gz"))
     with tempfile.TemporaryDirectory(prefix="fvvha-wheel-") as folder:
         check_wheel(wheel, Path(folder))
+        for interpreter in args.python:
+            check_other_python(wheel, Path(folder), interpreter)
         if args.sdist:
             check_sdist(one("fvvha_gym-*.tar.gz"), Path(folder))
 
