@@ -174,9 +174,9 @@ test-sdist: wheel
 # reference under rust/; warnings are errors.
 docs: setup
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps --locked
-	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true ../$(VENV)/bin/mkdocs build --strict
+	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true $(abspath $(VENV))/bin/mkdocs build --strict
 docs-serve: setup
-	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true ../$(VENV)/bin/mkdocs serve
+	cd docs && NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true $(abspath $(VENV))/bin/mkdocs serve
 
 lint:
 	$(CARGO) fmt --all --check
