@@ -161,20 +161,32 @@ def pytest_config(folder: Path) -> None:
     (folder / "pytest.ini").write_text("\n".join(lines) + "\n")
 
 
-def check_wheel(wheel: Path, work: Path) -> None:
+def wheel_venv(wheel: Path, folder: Path, interpreter: str = sys.executable, extras: tuple[str, ...] = ()) -> tuple[Path, str, dict[str, str]]:
+    """A fresh virtual environment of `interpreter` in `folder`, with no Rust
+    on PATH, holding the wheel (and `extras`): its python, its site-packages
+    folder and the environment variables to run it with."""
     env = without_rust()
-    start = time.perf_counter()
-    python = fresh_venv(work / "venv", env)
+    python = fresh_venv(folder, env, interpreter)
     if subprocess.run([str(python), "-c", "import shutil, sys; sys.exit(any(shutil.which(t) for t in ('cargo', 'rustc')))"], env=env).returncode:
         sys.exit("a Rust toolchain is still on PATH")
-    subprocess.run([str(python), "-m", "pip", "install", "-q", str(wheel), "pytest", "hypothesis"], check=True, env=env)
-    installed_s = time.perf_counter() - start
+    subprocess.run([str(python), "-m", "pip", "install", "-q", str(wheel), *extras], check=True, env=env)
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], env=env, capture_output=True, text=True, check=True).stdout.strip()
-    print(f"fresh environment with the wheel, numpy, gymnasium, pytest and hypothesis: {installed_s:.0f} s, {size_mb(work / 'venv'):.0f} MB")
-    outside = work / "user"
+    return python, site, env
+
+
+def run_as_user(python: Path, site: str, env: dict[str, str], outside: Path, label: str = "") -> None:
+    """The README's quickstart and a newest-id episode, run from `outside` (made here)."""
     outside.mkdir()
-    run(python, snippet("README.md"), outside, env, "README quickstart")
-    run(python, NEWEST_EPISODE.format(site=site), outside, env, "newest id, one episode")
+    run(python, snippet("README.md"), outside, env, f"README quickstart{label}")
+    run(python, NEWEST_EPISODE.format(site=site), outside, env, f"newest id, one episode{label}")
+
+
+def check_wheel(wheel: Path, work: Path) -> None:
+    start = time.perf_counter()
+    python, site, env = wheel_venv(wheel, work / "venv", extras=("pytest", "hypothesis"))
+    print(f"fresh environment with the wheel, numpy, gymnasium, pytest and hypothesis: {time.perf_counter() - start:.0f} s, {size_mb(work / 'venv'):.0f} MB")
+    outside = work / "user"
+    run_as_user(python, site, env, outside)
     example = snippet("docs/native-policies.md")
     policy = "agents/results/residual/policy.safetensors"
     if policy not in example:
@@ -194,16 +206,10 @@ def check_wheel(wheel: Path, work: Path) -> None:
 
 def check_other_python(wheel: Path, work: Path, interpreter: str) -> None:
     """The same wheel on another CPython (abi3): the quickstart and a newest-id episode."""
-    env = without_rust()
     folder = Path(tempfile.mkdtemp(prefix="venv-", dir=work))
-    python = fresh_venv(folder, env, interpreter)
+    python, site, env = wheel_venv(wheel, folder / "venv", interpreter)
     version = subprocess.run([str(python), "-c", "import sys; print(sys.version.split()[0])"], env=env, capture_output=True, text=True, check=True).stdout.strip()
-    subprocess.run([str(python), "-m", "pip", "install", "-q", str(wheel)], check=True, env=env)
-    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], env=env, capture_output=True, text=True, check=True).stdout.strip()
-    outside = folder / "user"
-    outside.mkdir()
-    run(python, snippet("README.md"), outside, env, f"README quickstart (Python {version})")
-    run(python, NEWEST_EPISODE.format(site=site), outside, env, f"newest id, one episode (Python {version})")
+    run_as_user(python, site, env, folder / "user", f" (Python {version})")
 
 
 def check_sdist(sdist: Path, work: Path) -> None:
