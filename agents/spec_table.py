@@ -69,16 +69,18 @@ def case_row(policy: Path | None, rpm: float, lift_mm: float, noise_seeds: Seque
     }
 
 
+def table_head() -> list[str]:
+    """The header rows of a table with a column per case of `CASES`."""
+    header = " | ".join(f"{rpm:.0f} r/min, {lift:.0f} mm" for rpm, lift in CASES)
+    return [f"| controller | {header} |", "|---|" + "---|" * len(CASES)]
+
+
 def table(seeds: Sequence[int], noise_seeds: Sequence[int], policies: Sequence[tuple[str, Path]] = ()) -> str:
     """The table of BIF, the shipped agents of `seeds` and the named policy files `policies`."""
     controllers: list[tuple[str, Path | None]] = [("BIF", None)]
     controllers += [(f"{name} seed {seed}", RESULTS / name / f"seed{seed}" / "policy.safetensors") for name in CONFIGURATIONS for seed in seeds]
     controllers += list(policies)
-    header = " | ".join(f"{rpm:.0f} r/min, {lift:.0f} mm" for rpm, lift in CASES)
-    lines = [
-        f"| controller | {header} |",
-        "|---|" + "---|" * len(CASES),
-    ]
+    lines = table_head()
     for name, policy in controllers:
         cells = []
         for rpm, lift in CASES:
@@ -105,12 +107,12 @@ def case_return(policy: Path | None, rpm: float, lift_mm: float, noise_seeds: Se
     kwargs = {**(native.task_kwargs() if native is not None else {}), "engine_speed_rpm": rpm, "lift_mm": lift_mm, "cycles": CYCLES}
     sums = dict.fromkeys(RETURN_TERMS, 0.0)
     scored = 0
+    residual_zero = np.zeros(1, np.float32)  # BIF: the residual id's one action entry at 0
     for seed in noise_seeds:
         env = gym.make(CHECK_ENV_ID, max_episode_steps=fvvha_gym.episode_steps(**kwargs), **kwargs)
         obs, info = env.reset(seed=seed)
         cycle = dict.fromkeys(RETURN_TERMS, 0.0)
         ended, done = 0, False
-        residual_zero = np.zeros(1, np.float32)  # BIF: the residual id's one action entry at 0
         while not done:
             action = native.predict(obs) if native is not None else residual_zero
             obs, _, terminated, truncated, info = env.step(action)
@@ -132,8 +134,7 @@ def case_return(policy: Path | None, rpm: float, lift_mm: float, noise_seeds: Se
 def returns_table(noise_seeds: Sequence[int], policies: Sequence[tuple[str, Path]]) -> str:
     """Whether the -v3 reward ranks the check runs' late closing below BIF:
     per case, the mean return per scored cycle (tracking / landing / closing terms)."""
-    header = " | ".join(f"{rpm:.0f} r/min, {lift:.0f} mm" for rpm, lift in CASES)
-    lines = [f"| controller | {header} |", "|---|" + "---|" * len(CASES)]
+    lines = table_head()
     for name, policy in [("BIF", None), *policies]:
         cells = []
         for rpm, lift in CASES:
