@@ -85,6 +85,8 @@ def test_a_core_default_is_what_gymnasium_make_gets() -> None:
         ({"sensor_noise": {"lift": "loud"}}, "sensor_noise", "noise std"),
         ({"params": {"m": "heavy"}}, "params.m", "expected f64"),
         ({"integrator": "rk45"}, "integrator", "`rk4`"),
+        ({"ilc_law": "gradient"}, "ilc_law", "`norm-optimal`"),
+        ({"ilc_law": {"kind": "norm-optimal", "knot": 50}}, "ilc_law.knot", "expected one of `kind`"),
         ({"colour": "red"}, "colour", "expected one of `action_mode`"),
     ],
 )

@@ -84,7 +84,11 @@ fn main() {
                 .map(|&(case, kind, estimator, pressure, lift)| {
                     let (params, gains) = (&params, &gains);
                     scope.spawn(move || {
-                        let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
+                        let options = ControllerOptions {
+                            estimator: EstimatorConfig::of(estimator),
+                            seat_logic,
+                            ..ControllerOptions::default()
+                        };
                         let sensors = SensorConfig::ideal().with_noise(pressure * 1e3, lift * 1e-6);
                         case.run_seeds(kind, params, gains, options, sensors, seeds)
                     })

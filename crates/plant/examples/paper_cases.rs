@@ -53,7 +53,8 @@ fn main() {
     let params = params_path.map_or(Ok(Params::default()), Params::load).unwrap_or_else(|e| fail(e));
     let gains = ControllerGains::resolve(&gains_spec, &params).unwrap_or_else(|e| fail(e));
     let sensors = SensorConfig::resolve(&sensors_spec).unwrap_or_else(|e| fail(e));
-    let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
+    let options =
+        ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic, ..ControllerOptions::default() };
     let cases = Case::paper_cases();
     let jobs: Vec<CaseJob> = cases
         .iter()

@@ -97,7 +97,7 @@ fn bad_estimators_seat_logic_settings_and_sensor_files_are_named() {
         ),
     ] {
         for kind in [ControllerKind::Bif, ControllerKind::Pid, ControllerKind::BifIlc] {
-            let options = ControllerOptions { estimator, seat_logic: true };
+            let options = ControllerOptions { estimator, seat_logic: true, ..ControllerOptions::default() };
             let err = AnyController::with_options(kind, p, &gains, options).unwrap_err();
             assert!(matches!(err, Error::InvalidInput { name: n, .. } if n == name), "{kind:?}: {err}");
         }

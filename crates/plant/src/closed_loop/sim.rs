@@ -158,6 +158,11 @@ impl<C: Controller> ClosedLoop<C> {
                 allowed: count_range(MAX_SUBSTEPS),
             });
         }
+        let mut controller = controller;
+        if let Some(bif_ilc) = controller.unfitted_bif_ilc() {
+            // The norm-optimal ILC's model, of the schedule's first cycle.
+            super::lifted::fit(bif_ilc, schedule.cycles()[0], &config)?;
+        }
         Ok(Self {
             state: PlantState::at_rest(&params),
             valve: ProportionalValve::new(&params, config.substeps),

@@ -2,6 +2,7 @@
 //! the controllers themselves so that they and their dispatcher
 //! ([`AnyController`](super::AnyController)) both build on it.
 
+use super::ilc::BifIlc;
 use crate::physics::sensors::Readings;
 use crate::reference::LiftSchedule;
 
@@ -14,4 +15,9 @@ pub trait Controller {
     /// The command actually sent to the valve this tick (the controller's own
     /// plus an agent's residual, clipped); by default ignored.
     fn applied(&mut self, _command: f64) {}
+    /// A BIF+ILC whose norm-optimal law still needs its lifted model, which
+    /// the closed loop identifies when it is built; by default none.
+    fn unfitted_bif_ilc(&mut self) -> Option<&mut BifIlc> {
+        None
+    }
 }

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use super::backstepping::Backstepping;
 use super::controller::Controller;
+use super::lifted_ilc::{IlcLaw, IlcLawKind, LiftedIlc};
 use crate::error::{closed_range, Error, Result};
 use crate::physics::params::Params;
 use crate::physics::plant::Model;
@@ -223,27 +224,55 @@ fn zero_phase_low_pass(values: &mut [f64], ratio: f64) {
     }
 }
 
-/// BIF with the learned feed-forward added to its opening.
+/// BIF with the learned feed-forward added to its opening, learned by the
+/// P-type law ([`Ilc`]) or by the norm-optimal law ([`LiftedIlc`]) as `law` says.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BifIlc {
     pub bif: Backstepping,
     pub ilc: Ilc,
+    /// The learning law (default P-type: left out, so earlier snapshots read
+    /// and write back unchanged).
+    #[serde(default, skip_serializing_if = "IlcLaw::is_p_type")]
+    pub law: IlcLaw,
+    /// The norm-optimal law's state, once its model is identified (the
+    /// closed loop identifies it when it is built: `closed_loop::lifted`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lifted: Option<LiftedIlc>,
+}
+
+impl BifIlc {
+    /// Whether the norm-optimal law still waits for its lifted model.
+    pub fn needs_lifted_model(&self) -> bool {
+        self.law.kind == IlcLawKind::NormOptimal && self.lifted.is_none()
+    }
 }
 
 impl Controller for BifIlc {
     fn reset(&mut self) {
         self.bif.reset();
         self.ilc.reset();
+        if let Some(lifted) = &mut self.lifted {
+            lifted.reset();
+        }
     }
 
     #[inline]
     fn command(&mut self, t: f64, readings: &Readings, schedule: &LiftSchedule) -> f64 {
-        let feedforward = self.ilc.command(t, readings.lift, schedule);
+        let feedforward = match (self.law.kind, &mut self.lifted) {
+            (IlcLawKind::PType, _) => self.ilc.command(t, readings.lift, schedule),
+            (IlcLawKind::NormOptimal, Some(lifted)) => lifted.command(t, readings.lift, schedule),
+            // Built outside a closed loop and never fitted: BIF alone.
+            (IlcLawKind::NormOptimal, None) => 0.0,
+        };
         self.bif.command_with_feedforward(t, readings, schedule, feedforward)
     }
 
     fn applied(&mut self, command: f64) {
         self.bif.applied(command);
+    }
+
+    fn unfitted_bif_ilc(&mut self) -> Option<&mut BifIlc> {
+        self.needs_lifted_model().then_some(self)
     }
 }
 

@@ -6,6 +6,7 @@ mod controller;
 pub mod estimator;
 pub mod gains;
 pub mod ilc;
+pub mod lifted_ilc;
 pub mod observer;
 pub mod pid;
 
@@ -20,6 +21,7 @@ pub use controller::Controller;
 pub use estimator::{Estimator, EstimatorConfig, EstimatorKind};
 pub use gains::{ControllerGains, GainSet};
 pub use ilc::{BifIlc, Ilc, IlcSettings};
+pub use lifted_ilc::{IlcLaw, IlcLawKind, LiftedIlc, LiftedModel};
 pub use observer::{Observer, ObserverGains};
 pub use pid::{Pid, PidGains};
 
@@ -97,12 +99,16 @@ pub struct ControllerOptions {
     pub estimator: EstimatorConfig,
     /// BIF's and noBIF's seat logic ([`BacksteppingConfig::seat_logic`]), default off.
     pub seat_logic: bool,
+    /// BIF+ILC's learning law (default the P-type law); left out when it is
+    /// the default, so that earlier configurations serialize as they did.
+    #[serde(skip_serializing_if = "IlcLaw::is_p_type")]
+    pub ilc_law: IlcLaw,
 }
 
 impl ControllerOptions {
     /// The options of the `-v2` environments: the `model` estimator and the seat logic.
     pub fn v2() -> Self {
-        Self { estimator: EstimatorConfig::of(EstimatorKind::Model), seat_logic: true }
+        Self { estimator: EstimatorConfig::of(EstimatorKind::Model), seat_logic: true, ilc_law: IlcLaw::default() }
     }
 
     /// Whether these are the defaults (the paper's controllers).
@@ -140,7 +146,13 @@ impl AnyController {
             )?),
             ControllerKind::Pid => Self::Pid(Pid::new(gains.pid, nominal, options.estimator)?),
             ControllerKind::BifIlc => {
-                Self::BifIlc(BifIlc { bif: bif()?, ilc: Ilc::new(gains.ilc, nominal.control_period())? })
+                options.ilc_law.validate()?;
+                Self::BifIlc(BifIlc {
+                    bif: bif()?,
+                    ilc: Ilc::new(gains.ilc, nominal.control_period())?,
+                    law: options.ilc_law,
+                    lifted: None,
+                })
             }
             ControllerKind::None => Self::None,
         })
@@ -209,6 +221,13 @@ impl Controller for AnyController {
             Self::Backstepping(c) => c.applied(command),
             Self::BifIlc(c) => c.applied(command),
             Self::Pid(_) | Self::None => {}
+        }
+    }
+
+    fn unfitted_bif_ilc(&mut self) -> Option<&mut BifIlc> {
+        match self {
+            Self::BifIlc(c) => c.unfitted_bif_ilc(),
+            _ => None,
         }
     }
 }

@@ -16,7 +16,9 @@ use serde::{Deserialize, Deserializer, Serialize};
 use super::config::{ActionMode, ObservationSet, TaskConfig};
 use super::reward::{RewardWeights, TrackingNormalization};
 use super::scenario::Scenario;
-use crate::control::{ControllerGains, ControllerKind, ControllerOptions, EstimatorConfig, EstimatorKind, GainSet};
+use crate::control::{
+    ControllerGains, ControllerKind, ControllerOptions, EstimatorConfig, EstimatorKind, GainSet, IlcLaw, IlcLawKind,
+};
 use crate::error::{Error, Result};
 use crate::physics::ode::Method;
 use crate::physics::params::{Params, FIELDS};
@@ -58,6 +60,8 @@ pub struct TaskArgs {
     pub estimator: EstimatorArg,
     /// BIF's and noBIF's seat logic.
     pub seat_logic: bool,
+    /// BIF+ILC's learning law: a kind ("p-type", "norm-optimal"), or its full settings.
+    pub ilc_law: IlcLawArg,
     /// Weights of the reward terms (None: the defaults).
     #[serde(deserialize_with = "null_is_default")]
     pub reward_weights: RewardWeights,
@@ -173,6 +177,20 @@ pub enum EstimatorArg {
     Settings(EstimatorConfig),
 }
 
+/// The learning-law argument: a kind with its default settings, or the settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum IlcLawArg {
+    Kind(IlcLawKind),
+    Settings(IlcLaw),
+}
+
+impl Default for IlcLawArg {
+    fn default() -> Self {
+        Self::Kind(IlcLawKind::PType)
+    }
+}
+
 /// The parameter argument: a parameter file (TOML, or JSON for `.json`) or name -> value.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
@@ -228,6 +246,7 @@ impl Default for TaskArgs {
             sensor_noise: None,
             estimator: EstimatorArg::Settings(config.controller_options.estimator),
             seat_logic: config.controller_options.seat_logic,
+            ilc_law: IlcLawArg::Settings(config.controller_options.ilc_law),
             reward_weights: config.reward,
             params: None,
             valve: Valve::Default,
@@ -279,6 +298,10 @@ impl TaskArgs {
                     EstimatorArg::Settings(settings) => settings,
                 },
                 seat_logic: self.seat_logic,
+                ilc_law: match self.ilc_law {
+                    IlcLawArg::Kind(kind) => IlcLaw::of(kind),
+                    IlcLawArg::Settings(settings) => settings,
+                },
             },
             reward: self.reward_weights,
             tracking_normalization: self.tracking_normalization,
@@ -434,6 +457,7 @@ macro_rules! text_or {
 text_or!(ScenarioArg, "one of \"steady\", \"random\", \"transient-lift\", \"transient-speed\" or a non-empty list of cycles {rpm, lift_mm, open_angle_deg?, duration_deg?, ramp_deg?}", text => Named, seq => Cycles);
 text_or!(SensorNoiseArg, "\"ideal\", \"default\", a sensor file (TOML) or a mapping of channel (lift, p_b, p_c, p_d, spool) -> noise std or {noise_std, quantum}", text => Named, map => Channels);
 text_or!(EstimatorArg, "one of \"measured\", \"lowpass\", \"model\" or {kind, cutoff_hz, pressure_correction}", text => Kind, map => Settings);
+text_or!(IlcLawArg, "one of \"p-type\", \"norm-optimal\" or {kind, knots, effort_weight, learning_step, landing_weight, landing_lift_mm, identification_step}", text => Kind, map => Settings);
 text_or!(ParamsArg, "a parameter file path or a mapping of parameter name -> number", text => File, map => Values);
 
 impl<'de> Deserialize<'de> for ChannelArg {

@@ -146,7 +146,7 @@ pub fn decode_options(r: &mut Reader) -> ControllerOptions {
         cutoff_hz: r.number(1.0, 25_000.0),
         pressure_correction: r.number(0.0, 1e6),
     };
-    ControllerOptions { estimator, seat_logic: r.bit() }
+    ControllerOptions { estimator, seat_logic: r.bit(), ..ControllerOptions::default() }
 }
 
 pub fn decode_rpm(r: &mut Reader) -> f64 {

@@ -218,7 +218,8 @@ fn names(sim: &ClosedLoop) -> Vec<String> {
 /// `estimator` and the seat logic as `seat_logic` says, run for `ticks`.
 fn estimator_loop(kind: ControllerKind, estimator: EstimatorKind, seat_logic: bool, ticks: u64) -> ClosedLoop {
     let p = Params::preset(DEFAULT_VALVE).unwrap();
-    let options = ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic };
+    let options =
+        ControllerOptions { estimator: EstimatorConfig::of(estimator), seat_logic, ..ControllerOptions::default() };
     let mut sim = case_loop_with(p, kind, &matched(DEFAULT_VALVE), options).unwrap();
     sim.run(ticks, None).unwrap();
     sim
