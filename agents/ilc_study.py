@@ -42,7 +42,10 @@ SCORED = 3
 def row(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, seeds: Sequence[int], cycles: int) -> dict[str, float]:
     kwargs = {**fvvha_gym.VARIANTS[ENV_ID], **scenario, "sensor_noise": sensors, **{k: v for k, v in controller.items() if k != "baseline"}}
     n = 6 if controller["baseline"] == "bif" else cycles
-    runs = [fvvha_gym.simulate(controller["baseline"], cycles=n, seed=seed, record_every=1000, **kwargs).cycles for seed in seeds]
+    runs: list[list[dict[str, Any]]] = [
+        [dict(c) for c in fvvha_gym.simulate(controller["baseline"], cycles=n, seed=seed, record_every=1000, **kwargs).cycles]
+        for seed in seeds
+    ]
     scored = [c for run in runs for c in run[-SCORED:]]
     return {
         "rms_mm": float(np.mean([c["rms_error"] for c in scored]) * 1e3),

@@ -18,7 +18,7 @@ use nalgebra::DMatrix;
 
 use super::sim::{ClosedLoop, SimConfig};
 use crate::control::lifted_ilc::{IlcLaw, LiftedIlc, LiftedModel, Lifting};
-use crate::control::BifIlc;
+use crate::control::{BifIlc, Controller};
 use crate::error::{Error, Result};
 use crate::physics::params::Params;
 use crate::physics::sensors::SensorConfig;
@@ -32,13 +32,26 @@ const CACHED_MODELS: usize = 32;
 
 static MODELS: Mutex<Vec<(String, LiftedModel)>> = Mutex::new(Vec::new());
 
+impl<C: Controller> ClosedLoop<C> {
+    /// The closed loop of the true plant `params`, `controller` and
+    /// `schedule`. A BIF+ILC with the norm-optimal law gets its lifted model
+    /// here, identified for the schedule's first cycle (or found kept).
+    pub fn new(params: Params, controller: C, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
+        let mut controller = controller;
+        if let Some(bif_ilc) = controller.unfitted_learning().and_then(|any| any.downcast_mut::<BifIlc>()) {
+            fit(bif_ilc, schedule.cycles()[0], &config)?;
+        }
+        Self::assemble(params, controller, schedule, config)
+    }
+}
+
 /// Identifies (or finds kept) the lifted model of `controller` at `spec`
 /// and sets its norm-optimal law to learn with it.
 pub fn fit(controller: &mut BifIlc, spec: CycleSpec, config: &SimConfig) -> Result<()> {
     let law = controller.law;
     law.validate()?;
     let mut bif = controller.bif.clone();
-    crate::control::Controller::reset(&mut bif);
+    Controller::reset(&mut bif);
     let key = serde_json::to_string(&(&bif, &law, &spec, config.method, config.substeps, config.held_shortcut))
         .map_err(|e| Error::Unsupported { operation: "lifted model", reason: e.to_string() })?;
     let kept = MODELS.lock().ok().and_then(|models| models.iter().find(|(k, _)| *k == key).map(|(_, m)| m.clone()));
@@ -83,8 +96,8 @@ pub fn identify_on(controller: &BifIlc, truth: &Params, spec: CycleSpec, config:
     let truth = *truth;
     let run = |profile: &Vec<f64>| -> Result<Vec<f64>> {
         let mut held = BifIlc { lifted: Some(LiftedIlc::held(law, lifting, profile.clone())), ..controller.clone() };
-        crate::control::Controller::reset(&mut held);
-        let mut sim = ClosedLoop::new(truth, held, LiftSchedule::steady(spec)?, ideal)?;
+        Controller::reset(&mut held);
+        let mut sim = ClosedLoop::assemble(truth, held, LiftSchedule::steady(spec)?, ideal)?;
         sim.run_cycles(IDENTIFICATION_CYCLES, None)?;
         Ok(sim.controller().lifted.as_ref().expect("held profile").last_error().to_vec())
     };

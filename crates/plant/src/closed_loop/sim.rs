@@ -149,7 +149,9 @@ pub struct ClosedLoop<C: Controller = AnyController> {
 }
 
 impl<C: Controller> ClosedLoop<C> {
-    pub fn new(params: Params, controller: C, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
+    /// The loop as given, its controller not fitted: [`ClosedLoop::new`]
+    /// (`closed_loop::lifted`) builds it and fits a norm-optimal ILC's model.
+    pub(crate) fn assemble(params: Params, controller: C, schedule: LiftSchedule, config: SimConfig) -> Result<Self> {
         let model = Model::new(params)?;
         if !(1..=MAX_SUBSTEPS).contains(&config.substeps) {
             return Err(Error::InvalidInput {
@@ -157,11 +159,6 @@ impl<C: Controller> ClosedLoop<C> {
                 value: config.substeps as f64,
                 allowed: count_range(MAX_SUBSTEPS),
             });
-        }
-        let mut controller = controller;
-        if let Some(bif_ilc) = controller.unfitted_bif_ilc() {
-            // The norm-optimal ILC's model, of the schedule's first cycle.
-            super::lifted::fit(bif_ilc, schedule.cycles()[0], &config)?;
         }
         Ok(Self {
             state: PlantState::at_rest(&params),

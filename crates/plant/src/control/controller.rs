@@ -2,7 +2,6 @@
 //! the controllers themselves so that they and their dispatcher
 //! ([`AnyController`](super::AnyController)) both build on it.
 
-use super::ilc::BifIlc;
 use crate::physics::sensors::Readings;
 use crate::reference::LiftSchedule;
 
@@ -16,8 +15,9 @@ pub trait Controller {
     /// plus an agent's residual, clipped); by default ignored.
     fn applied(&mut self, _command: f64) {}
     /// A BIF+ILC whose norm-optimal law still needs its lifted model, which
-    /// the closed loop identifies when it is built; by default none.
-    fn unfitted_bif_ilc(&mut self) -> Option<&mut BifIlc> {
+    /// the closed loop identifies when it is built (as `Any`, so that this
+    /// interface does not depend on the controllers built on it); by default none.
+    fn unfitted_learning(&mut self) -> Option<&mut dyn std::any::Any> {
         None
     }
 }

@@ -271,8 +271,12 @@ impl Controller for BifIlc {
         self.bif.applied(command);
     }
 
-    fn unfitted_bif_ilc(&mut self) -> Option<&mut BifIlc> {
-        self.needs_lifted_model().then_some(self)
+    fn unfitted_learning(&mut self) -> Option<&mut dyn std::any::Any> {
+        if self.needs_lifted_model() {
+            Some(self)
+        } else {
+            None
+        }
     }
 }
 

@@ -224,9 +224,9 @@ impl Controller for AnyController {
         }
     }
 
-    fn unfitted_bif_ilc(&mut self) -> Option<&mut BifIlc> {
+    fn unfitted_learning(&mut self) -> Option<&mut dyn std::any::Any> {
         match self {
-            Self::BifIlc(c) => c.unfitted_bif_ilc(),
+            Self::BifIlc(c) => c.unfitted_learning(),
             _ => None,
         }
     }
