@@ -49,7 +49,7 @@ sweep: develop
 # The paper's cases (section 5) with BIF, noBIF, PID and BIF+ILC as the -v2 ids run them
 # (realistic sensors over 3 noise seeds, the model estimator, the seat logic, the
 # noise-matched gains), as a table; `paper_cases` alone gives the -v1 table (ideal sensors).
-V2_CASES := --gains noise-matched --sensors default --estimator model --seat-logic on --seeds 3
+V2_CASES := --gains noise-matched --sensors default --estimator model --seat-logic on --seeds 3 --oracle envs/fvvha_gym/reference_scores.json
 run:
 	$(CARGO) run --release -p fvvha-plant --example paper_cases -- $(V2_CASES)
 

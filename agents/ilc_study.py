@@ -3,7 +3,7 @@ them: per scenario, the mean RMS lift error of the scored cycles and the
 worst max error, landing, late closing and bounce over noise seeds, and the
 hardest landing while the law learns.
 
-    python -m agents.ilc_study [--cycles 80] [--seeds 4]
+    python -m agents.ilc_study [--cycles 80] [--seeds 4] [--figure docs/ilc_convergence.png]
 
 Each controller runs on the id's plant, controller and integrator
 (``fvvha_gym/ValveLift-v3``; ``-v2`` has the same), once with the id's
@@ -11,12 +11,18 @@ sensors over noise seeds 0..seeds-1 and once with ideal sensors: BIF for 6
 cycles, each BIF+ILC for ``--cycles`` cycles, the last 3 scored. The
 mismatch scenarios change the true plant; every controller keeps its
 nominal model (and the norm-optimal law its model identified on it).
+
+``--figure`` draws each law's RMS error and landing speed against the
+cycle number at 1200 r/min and 12 mm, with ideal and the id's sensors
+(noise seed 0), on the nominal plant and with the moving mass +20 %, BIF's
+level dotted, instead of the table.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -57,11 +63,51 @@ def row(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, seed
     }
 
 
+def per_cycle(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, cycles: int) -> list[dict[str, Any]]:
+    kwargs = {**fvvha_gym.VARIANTS[ENV_ID], **scenario, "sensor_noise": sensors, **{k: v for k, v in controller.items() if k != "baseline"}}
+    return [dict(c) for c in fvvha_gym.simulate(controller["baseline"], cycles=cycles, record_every=1000, **kwargs).cycles]
+
+
+def figure(output: Path, cycles: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plants = {"nominal plant": "1200 r/min, 12 mm", "moving mass +20 %": "moving-mass+20%, 1200 r/min, 12 mm"}
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for column, (plant, scenario_name) in enumerate(plants.items()):
+        scenario = SCENARIOS[scenario_name]
+        for sensors, style in ((None, "-"), ("default", "--")):
+            sensor_label = "ideal sensors" if sensors is None else "-v2 sensors"
+            bif = per_cycle(CONTROLLERS["BIF"], scenario, sensors, 6)[-3:]
+            for name, color in (("BIF+ILC, P-type", "tab:orange"), ("BIF+ILC, norm-optimal", "tab:blue")):
+                run = per_cycle(CONTROLLERS[name], scenario, sensors, cycles)
+                numbers = np.arange(1, len(run) + 1)
+                axes[0, column].plot(numbers, [c["rms_error"] * 1e3 for c in run], style, color=color, label=f"{name}, {sensor_label}")
+                axes[1, column].plot(numbers, [c["seating_velocity"] for c in run], style, color=color)
+            axes[0, column].axhline(float(np.mean([c["rms_error"] for c in bif]) * 1e3), color="grey", linestyle=":" if sensors is None else "-.", linewidth=1)
+            axes[1, column].axhline(max(c["seating_velocity"] for c in bif), color="grey", linestyle=":" if sensors is None else "-.", linewidth=1)
+        axes[0, column].set_title(plant)
+        axes[0, column].set_ylabel("RMS lift error [mm]")
+        axes[1, column].set_ylabel("landing speed [m/s]")
+        axes[1, column].set_xlabel("engine cycle")
+        axes[1, column].axhline(0.3, color="red", linewidth=0.8)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("BIF+ILC learning at 1200 r/min, 12 mm (grey: BIF, ideal dotted, -v2 dash-dotted; red: the 0.3 m/s landing limit)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(output, dpi=110)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=80)
     parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--figure", type=Path, default=None)
     args = parser.parse_args(argv)
+    if args.figure is not None:
+        figure(args.figure, args.cycles)
+        return
     print("| scenario | controller | id sensors: RMS / max mm, landing m/s, late ms, bounce mm (hardest landing while learning) | ideal sensors: the same |")
     print("|---|---|---|---|")
     for scenario_name, scenario in SCENARIOS.items():

@@ -30,6 +30,7 @@ fn json_rows_have_exactly_the_documented_keys() {
         "seating_velocity_m_s",
         "delay_deg",
         "late_closing_ms",
+        "bounce_mm",
     ];
     expected.sort_unstable();
     assert_eq!(keys, expected);

@@ -191,6 +191,8 @@ pub struct CaseRow {
     pub delay_deg: Option<f64>,
     /// Worst late closing of the cycles \[ms\] (None if no cycle measured it).
     pub late_closing_ms: Option<f64>,
+    /// Worst bounce of the cycles \[mm\].
+    pub bounce_mm: f64,
 }
 
 impl CaseRow {
@@ -214,29 +216,31 @@ impl CaseRow {
             seating_velocity_m_s: fold_max(|c| c.seating_velocity),
             delay_deg: (!delays.is_empty()).then(|| delays.iter().sum::<f64>() / delays.len() as f64),
             late_closing_ms: cycles.iter().filter_map(|c| c.late_closing_ms).reduce(f64::max),
+            bounce_mm: fold_max(|c| c.bounce_mm),
         }
     }
 
     /// The rows as a Markdown table (what `paper_cases` prints).
     pub fn table(rows: &[CaseRow]) -> String {
         let mut out = String::from(
-            "| case | rpm | lift mm | controller | max abs error mm | RMS error mm | overshoot mm | seating velocity m/s | delay deg CA | late closing ms |\n|---|---|---|---|---|---|---|---|---|---|\n",
+            "| case | rpm | lift mm | controller | max abs error mm | RMS error mm | overshoot mm | seating velocity m/s | delay deg CA | late closing ms | bounce mm |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in rows {
             let delay = r.delay_deg.map_or("-".to_string(), |d| format!("{d:.2}"));
             let late = r.late_closing_ms.map_or("-".to_string(), |ms| format!("{ms:.1}"));
             out += &format!(
-                "| {} | {:.0} | {:.0} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
+                "| {} | {:.0} | {:.0} | {} | {:.3} | {:.3} | {} | {:.3} | {} | {} | {:.3} |\n",
                 r.case,
                 r.rpm,
                 r.lift_mm,
                 r.controller,
                 r.max_abs_error_mm,
                 r.rms_error_mm,
-                r.overshoot_mm,
+                if r.overshoot_mm.is_nan() { "-".to_string() } else { format!("{:.3}", r.overshoot_mm) },
                 r.seating_velocity_m_s,
                 delay,
-                late
+                late,
+                r.bounce_mm
             );
         }
         out
