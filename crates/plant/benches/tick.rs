@@ -3,7 +3,10 @@
 //! gains, and (`*_ideal_printed`) on the ideal valve with the paper's gains,
 //! the `-v0` plant, and (`*_v2`) with the `-v2` controller: the realistic
 //! sensors, the model estimator, the seat logic and the noise-matched gains;
-//! `*_ros2x*` with the Rosenbrock-W method at 2, 3 and 4 substeps.
+//! `*_ros2x*` with the Rosenbrock-W method at 2, 3 and 4 substeps;
+//! `bif_ilc_norm_optimal_*` BIF+ILC with the norm-optimal law (its model
+//! identified when the loop is built, before the timing; its once-a-cycle
+//! update inside it).
 //! `*_batch64`: 64 loops ticked together (`tick_batch`, whole ROS2 substeps
 //! on SIMD lanes), their cycles staggered so that some sit on the seat while
 //! others move, as in a vector env; one iteration ticks all 64, and the
@@ -13,7 +16,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
-use fvvha_plant::control::ControllerOptions;
+use fvvha_plant::control::{ControllerOptions, IlcLaw, IlcLawKind};
 use fvvha_plant::physics::ode::Method;
 use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{
@@ -45,6 +48,8 @@ fn bench_ticks(c: &mut Criterion) {
     let noisy = SimConfig { sensors: SensorConfig::realistic(), ..default };
     let noise_matched = ControllerGains::shipped(GainSet::NoiseMatched, "default-valve").expect("shipped gains");
     let (paper, v2) = (ControllerOptions::default(), ControllerOptions::v2());
+    let norm_optimal = ControllerOptions { ilc_law: IlcLaw::of(IlcLawKind::NormOptimal), ..v2 };
+    let v2_ros2 = SimConfig { sensors: SensorConfig::realistic(), ..ros2(2) };
     let cases = [
         ("bif_rk4x8_default", ControllerKind::Bif, default, real, matched, paper),
         ("nobif_rk4x8", ControllerKind::NoBif, default, real, matched, paper),
@@ -58,15 +63,10 @@ fn bench_ticks(c: &mut Criterion) {
         ("bif_ros2x4", ControllerKind::Bif, ros2(4), real, matched, paper),
         ("bif_rk4x8_ideal_printed", ControllerKind::Bif, default, ideal, printed, paper),
         ("bif_rk4x8_v2", ControllerKind::Bif, noisy, real, noise_matched, v2),
-        (
-            "bif_ros2x2_v2",
-            ControllerKind::Bif,
-            SimConfig { sensors: SensorConfig::realistic(), ..ros2(2) },
-            real,
-            noise_matched,
-            v2,
-        ),
+        ("bif_ros2x2_v2", ControllerKind::Bif, v2_ros2, real, noise_matched, v2),
         ("bif_ilc_rk4x8_v2", ControllerKind::BifIlc, noisy, real, noise_matched, v2),
+        ("bif_ilc_ros2x2_v2", ControllerKind::BifIlc, v2_ros2, real, noise_matched, v2),
+        ("bif_ilc_norm_optimal_ros2x2_v2", ControllerKind::BifIlc, v2_ros2, real, noise_matched, norm_optimal),
     ];
     for (name, kind, config, params, gains, options) in cases {
         let mut sim = closed_loop(kind, config, params, &gains, options);
@@ -85,7 +85,6 @@ fn bench_ticks(c: &mut Criterion) {
     const COPIES: usize = 64;
     let mut group = c.benchmark_group("closed_loop_tick");
     group.throughput(Throughput::Elements(COPIES as u64));
-    let v2_ros2 = SimConfig { sensors: SensorConfig::realistic(), ..ros2(2) };
     for (name, config, gains, options) in
         [("bif_ros2x2_batch64", ros2(2), matched, paper), ("bif_ros2x2_v2_batch64", v2_ros2, noise_matched, v2)]
     {

@@ -1,15 +1,22 @@
 //! Sensor noise against tracking: case 1 at 12 mm and case 2 with every
-//! controller and estimator, at pressure noise 0, 1, 5 and 20 kPa (P_B, P_C,
+//! controller (BIF+ILC with each learning law) and estimator, at pressure noise 0, 1, 5 and 20 kPa (P_B, P_C,
 //! P_D) and lift noise 0, 5 and 20 um, the other channels ideal; the worst
 //! of the scored cycles over the noise seeds. The table of docs/controllers.md.
 //!
 //! `noise [--gains printed|matched|noise-matched|FILE] [--seeds N] [--seat-logic on|off] [--json]`:
 //! the default valve, gains `noise-matched`, 3 seeds, seat logic on.
 
-use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind};
+use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind, IlcLaw, IlcLawKind};
 use fvvha_plant::experiments::cases::{Case, PAPER_CONTROLLERS};
 use fvvha_plant::physics::sensors::SensorConfig;
-use fvvha_plant::{ControllerGains, CycleMetrics, Params};
+use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, Params};
+
+/// The paper's controllers (BIF+ILC with the P-type law), then BIF+ILC with
+/// the norm-optimal law, each with its row label.
+fn controllers() -> Vec<(ControllerKind, IlcLawKind, &'static str)> {
+    let paper = PAPER_CONTROLLERS.map(|kind| (kind, IlcLawKind::PType, kind.name()));
+    paper.into_iter().chain([(ControllerKind::BifIlc, IlcLawKind::NormOptimal, "bif+ilc (norm-optimal)")]).collect()
+}
 
 const PRESSURE_NOISE_KPA: [f64; 4] = [0.0, 1.0, 5.0, 20.0];
 const LIFT_NOISE_UM: [f64; 3] = [0.0, 5.0, 20.0];
@@ -35,6 +42,7 @@ struct Row {
     max_abs_error_mm: f64,
     seating_velocity_m_s: f64,
     late_closing_ms: f64,
+    bounce_mm: f64,
     /// Whether the valve opened past half lift and landed in every scored cycle.
     opened_and_landed: bool,
 }
@@ -65,11 +73,11 @@ fn main() {
         .collect();
     let mut jobs = Vec::new();
     for case in &cases {
-        for kind in PAPER_CONTROLLERS {
+        for controller in controllers() {
             for estimator in EstimatorKind::ALL {
                 for pressure in PRESSURE_NOISE_KPA {
                     for lift in LIFT_NOISE_UM {
-                        jobs.push((case, kind, estimator, pressure, lift));
+                        jobs.push((case, controller, estimator, pressure, lift));
                     }
                 }
             }
@@ -81,12 +89,13 @@ fn main() {
         let results: Vec<_> = std::thread::scope(|scope| {
             let handles: Vec<_> = chunk
                 .iter()
-                .map(|&(case, kind, estimator, pressure, lift)| {
+                .map(|&(case, (kind, law, _), estimator, pressure, lift)| {
                     let (params, gains) = (&params, &gains);
                     scope.spawn(move || {
                         let options = ControllerOptions {
                             estimator: EstimatorConfig::of(estimator),
                             seat_logic,
+                            ilc_law: IlcLaw::of(law),
                             ..ControllerOptions::default()
                         };
                         let sensors = SensorConfig::ideal().with_noise(pressure * 1e3, lift * 1e-6);
@@ -96,18 +105,19 @@ fn main() {
                 .collect();
             handles.into_iter().map(|h| h.join().expect("noise thread")).collect()
         });
-        for (&(case, kind, estimator, pressure, lift), result) in chunk.iter().zip(results) {
-            let cycles = result.unwrap_or_else(|e| fail(format!("{} with {}: {e}", case.name, kind.name())));
+        for (&(case, (_, _, label), estimator, pressure, lift), result) in chunk.iter().zip(results) {
+            let cycles = result.unwrap_or_else(|e| fail(format!("{} with {label}: {e}", case.name)));
             let worst = |f: fn(&CycleMetrics) -> f64| cycles.iter().map(f).fold(0.0, f64::max);
             rows.push(Row {
                 case: case.name,
-                controller: kind.name(),
+                controller: label,
                 estimator: estimator.name(),
                 pressure_noise_kpa: pressure,
                 lift_noise_um: lift,
                 max_abs_error_mm: worst(|c| c.max_abs_error) * 1e3,
                 seating_velocity_m_s: worst(|c| c.seating_velocity),
                 late_closing_ms: worst(|c| c.late_closing_ms.unwrap_or(f64::INFINITY)),
+                bounce_mm: worst(|c| c.bounce_mm),
                 opened_and_landed: cycles.iter().all(|c| c.opening_delay_deg.is_some() && c.landed),
             });
         }
@@ -117,29 +127,29 @@ fn main() {
         return;
     }
     // One table per case: a row per controller and estimator, a column per
-    // (pressure, lift) noise level, the worst max error and late closing;
+    // (pressure, lift) noise level, the worst max error, late closing and bounce;
     // "x" marks a level at which some scored cycle never opened past half
     // lift or never landed.
     for case in &cases {
         let label = if case.name == "case1" { "case 1, 12 mm, 1200 r/min" } else { "case 2, 12 mm, 120 r/min" };
-        println!("{label}: max abs error mm (late closing ms), worst of {seeds} seeds; columns: P noise kPa / lift noise um\n");
+        println!("{label}: max abs error mm (late closing ms, bounce mm), worst of {seeds} seeds; columns: P noise kPa / lift noise um\n");
         let levels: Vec<String> = PRESSURE_NOISE_KPA
             .iter()
             .flat_map(|p| LIFT_NOISE_UM.iter().map(move |l| format!("{p:.0}/{l:.0}")))
             .collect();
         println!("| controller | estimator | {} |", levels.join(" | "));
         println!("|---|---|{}", "---|".repeat(levels.len()));
-        for kind in PAPER_CONTROLLERS {
+        for (_, _, label) in controllers() {
             for estimator in EstimatorKind::ALL {
                 let cells: Vec<String> = rows
                     .iter()
-                    .filter(|r| r.case == case.name && r.controller == kind.name() && r.estimator == estimator.name())
+                    .filter(|r| r.case == case.name && r.controller == label && r.estimator == estimator.name())
                     .map(|r| {
                         let mark = if r.opened_and_landed { "" } else { " x" };
-                        format!("{:.2} ({:.0}){mark}", r.max_abs_error_mm, r.late_closing_ms)
+                        format!("{:.2} ({:.0}, {:.2}){mark}", r.max_abs_error_mm, r.late_closing_ms, r.bounce_mm)
                     })
                     .collect();
-                println!("| {} | {} | {} |", kind.name(), estimator.name(), cells.join(" | "));
+                println!("| {label} | {} | {} |", estimator.name(), cells.join(" | "));
             }
         }
         println!();
