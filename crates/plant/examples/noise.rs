@@ -96,7 +96,6 @@ fn main() {
                             estimator: EstimatorConfig::of(estimator),
                             seat_logic,
                             ilc_law: IlcLaw::of(law),
-                            ..ControllerOptions::default()
                         };
                         let sensors = SensorConfig::ideal().with_noise(pressure * 1e3, lift * 1e-6);
                         case.run_seeds(kind, params, gains, options, sensors, seeds)
