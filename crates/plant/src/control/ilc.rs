@@ -232,7 +232,7 @@ pub struct BifIlc {
     pub ilc: Ilc,
     /// The learning law (default P-type: left out, so earlier snapshots read
     /// and write back unchanged).
-    #[serde(default, skip_serializing_if = "IlcLaw::is_p_type")]
+    #[serde(default, skip_serializing_if = "IlcLaw::is_default")]
     pub law: IlcLaw,
     /// The norm-optimal law's state, once its model is identified (the
     /// closed loop identifies it when it is built: `closed_loop::lifted`).

@@ -112,7 +112,9 @@ impl IlcLaw {
         Self { kind, ..Self::default() }
     }
 
-    pub fn is_p_type(&self) -> bool {
+    /// Whether these are the defaults: the P-type law, the law of every id
+    /// (left out of configurations and snapshots).
+    pub fn is_default(&self) -> bool {
         *self == Self::default()
     }
 

@@ -101,14 +101,14 @@ pub struct ControllerOptions {
     pub seat_logic: bool,
     /// BIF+ILC's learning law (default the P-type law); left out when it is
     /// the default, so that earlier configurations serialize as they did.
-    #[serde(skip_serializing_if = "IlcLaw::is_p_type")]
+    #[serde(skip_serializing_if = "IlcLaw::is_default")]
     pub ilc_law: IlcLaw,
 }
 
 impl ControllerOptions {
     /// The options of the `-v2` environments: the `model` estimator and the seat logic.
     pub fn v2() -> Self {
-        Self { estimator: EstimatorConfig::of(EstimatorKind::Model), seat_logic: true, ilc_law: IlcLaw::default() }
+        Self { estimator: EstimatorConfig::of(EstimatorKind::Model), seat_logic: true, ..Self::default() }
     }
 
     /// Whether these are the defaults (the paper's controllers).
