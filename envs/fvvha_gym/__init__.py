@@ -200,7 +200,7 @@ def simulate(
     with no agent for `cycles` engine cycles (None: the
     scenario's episode length). `scenario`, `params` and the other
     keyword arguments (``engine_speed_rpm``, ``lift_mm``, ``randomize``, ``valve``,
-    ``gains``, ``sensor_noise``, ``estimator``, ``seat_logic``,
+    ``gains``, ``sensor_noise``, ``estimator``, ``seat_logic``, ``ilc_law``,
     ``integrator``, ``substeps``) are those of the environment, and default
     to those of :data:`DEFAULT_ENV_ID` (``-v3``, whose plant and controller
     are ``-v2``'s: realistic sensors, the model estimator, the seat logic,
