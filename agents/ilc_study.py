@@ -45,13 +45,16 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
 SCORED = 3
 
 
-def row(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, seeds: Sequence[int], cycles: int) -> dict[str, float]:
+def per_cycle(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, cycles: int, seed: int = 0) -> list[dict[str, Any]]:
+    """Every cycle's metrics of `controller` on `scenario` with `sensors`, noise seed `seed`."""
     kwargs = {**fvvha_gym.VARIANTS[ENV_ID], **scenario, "sensor_noise": sensors, **{k: v for k, v in controller.items() if k != "baseline"}}
+    result = fvvha_gym.simulate(controller["baseline"], cycles=cycles, seed=seed, record_every=1000, **kwargs)
+    return [dict(c) for c in result.cycles]
+
+
+def row(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, seeds: Sequence[int], cycles: int) -> dict[str, float]:
     n = 6 if controller["baseline"] == "bif" else cycles
-    runs: list[list[dict[str, Any]]] = [
-        [dict(c) for c in fvvha_gym.simulate(controller["baseline"], cycles=n, seed=seed, record_every=1000, **kwargs).cycles]
-        for seed in seeds
-    ]
+    runs = [per_cycle(controller, scenario, sensors, n, seed) for seed in seeds]
     scored = [c for run in runs for c in run[-SCORED:]]
     return {
         "rms_mm": float(np.mean([c["rms_error"] for c in scored]) * 1e3),
@@ -61,11 +64,6 @@ def row(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, seed
         "bounce_mm": max(c["bounce_mm"] for c in scored),
         "learning_landing": max(c["seating_velocity"] for run in runs for c in run[1:]),
     }
-
-
-def per_cycle(controller: dict[str, Any], scenario: dict[str, Any], sensors: Any, cycles: int) -> list[dict[str, Any]]:
-    kwargs = {**fvvha_gym.VARIANTS[ENV_ID], **scenario, "sensor_noise": sensors, **{k: v for k, v in controller.items() if k != "baseline"}}
-    return [dict(c) for c in fvvha_gym.simulate(controller["baseline"], cycles=cycles, record_every=1000, **kwargs).cycles]
 
 
 def figure(output: Path, cycles: int) -> None:

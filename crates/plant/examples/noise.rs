@@ -7,15 +7,16 @@
 //! the default valve, gains `noise-matched`, 3 seeds, seat logic on.
 
 use fvvha_plant::control::{ControllerOptions, EstimatorConfig, EstimatorKind, IlcLaw, IlcLawKind};
-use fvvha_plant::experiments::cases::{Case, PAPER_CONTROLLERS};
+use fvvha_plant::experiments::cases::{controller_label, Case, PAPER_CONTROLLERS};
 use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, ControllerKind, CycleMetrics, Params};
 
 /// The paper's controllers (BIF+ILC with the P-type law), then BIF+ILC with
 /// the norm-optimal law, each with its row label.
 fn controllers() -> Vec<(ControllerKind, IlcLawKind, &'static str)> {
-    let paper = PAPER_CONTROLLERS.map(|kind| (kind, IlcLawKind::PType, kind.name()));
-    paper.into_iter().chain([(ControllerKind::BifIlc, IlcLawKind::NormOptimal, "bif+ilc (norm-optimal)")]).collect()
+    let laws = PAPER_CONTROLLERS.map(|kind| (kind, IlcLawKind::PType)).into_iter();
+    let laws = laws.chain([(ControllerKind::BifIlc, IlcLawKind::NormOptimal)]);
+    laws.map(|(kind, law)| (kind, law, controller_label(kind, law))).collect()
 }
 
 const PRESSURE_NOISE_KPA: [f64; 4] = [0.0, 1.0, 5.0, 20.0];

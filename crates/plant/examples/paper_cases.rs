@@ -15,7 +15,7 @@
 //! delay). `make run` prints the `-v2` table.
 
 use fvvha_plant::control::{ControllerKind, ControllerOptions, EstimatorConfig, EstimatorKind, IlcLaw, IlcLawKind};
-use fvvha_plant::experiments::cases::{run_jobs, Case, CaseJob, CaseRow, PAPER_CONTROLLERS};
+use fvvha_plant::experiments::cases::{controller_label, run_jobs, Case, CaseJob, CaseRow, PAPER_CONTROLLERS};
 use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{ControllerGains, Params};
 
@@ -74,8 +74,7 @@ fn main() {
         .collect();
     let oracle = oracle_path.map(|path| {
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| fail(format!("{path}: {e}")));
-        let scores: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| fail(format!("{path}: {e}")));
-        scores
+        serde_json::from_str::<serde_json::Value>(&text).unwrap_or_else(|e| fail(format!("{path}: {e}")))
     });
     let oracle_sensors = if sensors_spec == "ideal" { "ideal_sensors" } else { "id_sensors" };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -100,10 +99,7 @@ fn main() {
 }
 
 fn label(job: &CaseJob) -> &'static str {
-    match job.options.ilc_law.kind {
-        IlcLawKind::NormOptimal => "bif+ilc (norm-optimal)",
-        IlcLawKind::PType => job.kind.name(),
-    }
+    controller_label(job.kind, job.options.ilc_law.kind)
 }
 
 /// The oracle's row for a steady paper case (`case1` at its lift, `case2`)

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::closed_loop::metrics::CycleMetrics;
 use crate::closed_loop::sim::{ClosedLoop, SimConfig};
-use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions};
+use crate::control::{AnyController, ControllerGains, ControllerKind, ControllerOptions, IlcLawKind};
 use crate::error::Result;
 use crate::experiments::batch::{run_cycles_batched, LoopRun};
 use crate::experiments::tuning::ILC_LEARNING_CYCLES;
@@ -20,6 +20,15 @@ use crate::reference::{CycleSpec, LiftSchedule};
 /// The controllers the paper compares, and BIF+ILC.
 pub const PAPER_CONTROLLERS: [ControllerKind; 4] =
     [ControllerKind::Bif, ControllerKind::NoBif, ControllerKind::Pid, ControllerKind::BifIlc];
+
+/// A table row's name for controller `kind` learning by `law`: its name, and
+/// BIF+ILC with the norm-optimal law `bif+ilc (norm-optimal)`.
+pub fn controller_label(kind: ControllerKind, law: IlcLawKind) -> &'static str {
+    match (kind, law) {
+        (ControllerKind::BifIlc, IlcLawKind::NormOptimal) => "bif+ilc (norm-optimal)",
+        _ => kind.name(),
+    }
+}
 
 /// One experiment: a cycle schedule whose first cycles settle.
 #[derive(Debug, Clone, PartialEq)]
