@@ -251,7 +251,8 @@ class ValveLiftVectorEnv(VectorEnv):
             info = step_info(self._out, values, self._stepped.copy(), summary)
         if not self.copy:
             return self._obs, self._reward, self._terminated, self._truncated, info
-        return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
+        obs, reward, terminated, truncated = batch.copied_outputs()
+        return obs, reward, terminated, truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
         self._batch = None

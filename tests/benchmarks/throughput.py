@@ -4,17 +4,19 @@
 
 Measures, in one run: the single environment through ``gymnasium.make``
 (decimation 10), the Rust vector environment at 1, 8, 64 and 256 copies
-(with one copy against the single env on ``ENV_ID`` and on the default id) (at
-64 also on one thread, for the two-thread speedup), Gymnasium's
+(at 64 also on one thread, for the two-thread speedup), Gymnasium's
 ``SyncVectorEnv`` over as many single environments, and the plain NumPy
-implementation of the same plant and BIF step (tests/numpy_reference.py).
+implementation of the same plant and BIF step (tests/numpy_reference.py),
+all on ``ENV_ID``, the ``-v0`` plant that the NumPy reference implements.
 One env step = 10 control ticks of 20 us. Then the integrators at 64
 copies, in alternating runs (median of 5): the ``-v1`` vector env (RK4 x8),
 the same with ``integrator="ros2", substeps=2`` (the Rust vector env steps
 such copies together, their plants' ROS2 substeps on SIMD lanes), the
 ``-v2`` vector env (ROS2 x2 and its costlier controller: noise, estimator,
-seat logic) and a ``SyncVectorEnv`` of ``-v2`` single envs. Last, the
-``-v3`` step's cost against the ``-v2`` step's (``--v3-only``: that alone).
+seat logic) and a ``SyncVectorEnv`` of ``-v2`` single envs. Then the
+vector env with one copy against the single env on every id of the newest
+version (``--one-copy-only``: that alone). Last, the ``-v3`` step's cost
+against the ``-v2`` step's (``--v3-only``: that alone).
 """
 
 from __future__ import annotations
@@ -89,10 +91,14 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per line (default 2)")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
     parser.add_argument("--v3-only", action="store_true", help="only the -v3 step against the -v2 step")
+    parser.add_argument("--one-copy-only", action="store_true", help="only the vector env with one copy against the single env")
     args = parser.parse_args()
     s = args.seconds
     if args.v3_only:
         v3_against_v2(s)
+        return
+    if args.one_copy_only:
+        one_copy(s)
         return
     rows: list[tuple[str, int, float]] = [("single env, gymnasium.make", 1, single_env(s))]
     for n in COPIES:
@@ -114,14 +120,28 @@ def main() -> None:
     two, one = by[("Rust vector env", 64)], by[("Rust vector env, 1 thread", 64)]
     print(f"\nvector env at 64 copies: {two / one:.2f}x its one-thread throughput on {fvvha_gym.ValveLiftVectorEnv(num_envs=1).num_threads} threads; "
           f"{two / by[('SyncVectorEnv of single envs', 64)]:.1f}x SyncVectorEnv; {two / by[('NumPy plant + BIF', 64)]:.0f}x NumPy")
-    # Alternating pairs: on a shared machine a single pair's ratio varies by +-20 %. On the
-    # default id too: its costlier step has its own fixed cost per vector step.
-    for env_id in dict.fromkeys((ENV_ID, fvvha_gym.DEFAULT_ENV_ID)):
-        ratios = [rust_vector(1, s / 2, env_id=env_id) / single_env(s / 2, env_id) for _ in range(7)]
-        print(f"vector env with 1 copy on {env_id}: {statistics.median(ratios):.2f}x the single env "
-              f"(median of 7 alternating pairs, {min(ratios):.2f}-{max(ratios):.2f})")
+    one_copy(s)
     integrators(s)
     v3_against_v2(s)
+
+
+def newest_ids() -> list[str]:
+    """Every registered id of the newest version (the default id's)."""
+    version = fvvha_gym.DEFAULT_ENV_ID.rsplit("-", 1)[1]
+    return [env_id for env_id in fvvha_gym.VARIANTS if env_id.endswith(f"-{version}")]
+
+
+def one_copy(seconds: float) -> None:
+    """The vector env with one copy against the single env, on every id of
+    the newest version: a vector step's fixed cost (its dict of info arrays)
+    against the single env's. Alternating pairs: on a shared machine a single
+    pair's ratio varies by +-20 %."""
+    print("\nvector env with 1 copy against the single env (median of 7 alternating pairs):")
+    print("| id | ratio | range |")
+    print("|---|---:|---:|")
+    for env_id in newest_ids():
+        ratios = [rust_vector(1, seconds / 2, env_id=env_id) / single_env(seconds / 2, env_id) for _ in range(7)]
+        print(f"| {env_id} | {statistics.median(ratios):.2f}x | {min(ratios):.2f}-{max(ratios):.2f} |")
 
 
 def v3_against_v2(seconds: float) -> None:

@@ -11,11 +11,13 @@
 //! on SIMD lanes), their cycles staggered so that some sit on the seat while
 //! others move, as in a vector env; one iteration ticks all 64, and the
 //! throughput counts loop-ticks. `*_each64`: the same 64 loops ticked one
-//! after the other, the same work without the lanes. Reports ticks per second; the performance
+//! after the other, the same work without the lanes. `*_batch64_sse2`: as
+//! `*_batch64` with the lanes kept on SSE2 (two per instruction) where the
+//! processor has AVX (four). Reports ticks per second; the performance
 //! table of docs/performance.md comes from this benchmark.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
+use fvvha_plant::closed_loop::batch::{set_avx, tick_batch, BatchScratch};
 use fvvha_plant::control::{ControllerOptions, IlcLaw, IlcLawKind};
 use fvvha_plant::physics::ode::Method;
 use fvvha_plant::physics::sensors::SensorConfig;
@@ -101,6 +103,13 @@ fn bench_ticks(c: &mut Criterion) {
         let mut scratch = BatchScratch::default();
         group.bench_function(name, |b| {
             b.iter(|| black_box(tick_batch(&mut loops, &residuals, &active, &mut reports, &mut scratch)));
+        });
+        // The same on SSE2 lanes only, two per instruction (where the
+        // processor has AVX, the line above takes four).
+        group.bench_function(format!("{name}_sse2"), |b| {
+            set_avx(false);
+            b.iter(|| black_box(tick_batch(&mut loops, &residuals, &active, &mut reports, &mut scratch)));
+            set_avx(true);
         });
         group.bench_function(name.replace("batch", "each"), |b| {
             b.iter(|| {

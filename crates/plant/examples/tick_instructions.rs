@@ -13,9 +13,10 @@
 //! Optional COPIES after them: that many loops ticked together (`tick_batch`),
 //! their cycles staggered as in the tick benchmark's `*_batch64`, each
 //! running TICKS ticks after the stagger (count the set-up with `0` ticks and
-//! the same COPIES, and divide by TICKS x COPIES).
+//! the same COPIES, and divide by TICKS x COPIES). Optional `sse2` after
+//! COPIES keeps their lanes on SSE2 where the processor has AVX.
 
-use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
+use fvvha_plant::closed_loop::batch::{set_avx, tick_batch, BatchScratch};
 use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::physics::sensors::SensorConfig;
 use fvvha_plant::{
@@ -24,7 +25,7 @@ use fvvha_plant::{
 
 fn usage() -> ! {
     eprintln!(
-        "usage: tick_instructions bif_v0|bif_v1|nobif_v1|pid_v1|bif_ilc_v1|bif_v2|nobif_v2|pid_v2|bif_ilc_v2 TICKS [METHOD SUBSTEPS [COPIES]]"
+        "usage: tick_instructions bif_v0|bif_v1|nobif_v1|pid_v1|bif_ilc_v1|bif_v2|nobif_v2|pid_v2|bif_ilc_v2 TICKS [METHOD SUBSTEPS [COPIES [sse2]]]"
     );
     std::process::exit(2);
 }
@@ -35,6 +36,10 @@ fn main() -> fvvha_plant::Result<()> {
         [config, ticks] => (config, ticks, "rk4", "8", "1"),
         [config, ticks, method, substeps] => (config, ticks, method.as_str(), substeps.as_str(), "1"),
         [config, ticks, method, substeps, copies] => {
+            (config, ticks, method.as_str(), substeps.as_str(), copies.as_str())
+        }
+        [config, ticks, method, substeps, copies, lanes] if lanes == "sse2" => {
+            set_avx(false);
             (config, ticks, method.as_str(), substeps.as_str(), copies.as_str())
         }
         _ => usage(),

@@ -3,7 +3,7 @@
 //! alone, whatever the batch holds: different plants, noise seeds,
 //! residuals, actions, integrators and substeps, and members that sit out.
 
-use fvvha_plant::closed_loop::batch::{tick_batch, BatchScratch};
+use fvvha_plant::closed_loop::batch::{set_avx, tick_batch, BatchScratch};
 use fvvha_plant::control::ControllerOptions;
 use fvvha_plant::physics::ode::Method;
 use fvvha_plant::physics::sensors::SensorConfig;
@@ -46,8 +46,17 @@ fn sits_out(i: usize, tick: u64) -> bool {
     (tick + 3 * i as u64) % 29 == 0
 }
 
+/// On the SSE2 lanes and on the AVX lanes (where the processor has AVX),
+/// one after the other in this one test: the switch is global.
 #[test]
 fn a_batched_tick_is_bit_for_bit_the_single_tick() {
+    for avx in [false, true] {
+        set_avx(avx);
+        batched_ticks_are_the_single_ticks();
+    }
+}
+
+fn batched_ticks_are_the_single_ticks() {
     let mut alone: Vec<ClosedLoop> = (0..LOOPS).map(closed_loop).collect();
     let mut together: Vec<ClosedLoop> = (0..LOOPS).map(closed_loop).collect();
     let (mut reports, mut scratch) = (vec![None; LOOPS], BatchScratch::default());

@@ -293,6 +293,27 @@ impl TaskBatch {
         })
     }
 
+    /// New copies of the last step's observations, rewards and termination
+    /// and truncation flags (`outputs["obs"]`, the reward row of
+    /// `outputs["values"]`, the first two rows of `outputs["flags"]`), made
+    /// in one call: cheaper than four copies made in Python.
+    fn copied_outputs<'py>(&self, py: Python<'py>) -> PyResult<CopiedOutputs<'py>> {
+        guarded("TaskBatch.copied_outputs", || {
+            let o = &self.outputs;
+            // SAFETY: read only, with the GIL held and no Python code running.
+            let (obs, values, flags) =
+                unsafe { (o.obs.bind(py).as_array(), o.values.bind(py).as_array(), o.flags.bind(py).as_array()) };
+            let row =
+                |a: numpy::ndarray::ArrayView1<'_, bool>| PyArray1::from_slice(py, a.as_slice().expect("contiguous"));
+            Ok((
+                numpy::PyArray2::from_array(py, &obs),
+                PyArray1::from_slice(py, values.row(0).as_slice().expect("contiguous")),
+                row(flags.row(0)),
+                row(flags.row(1)),
+            ))
+        })
+    }
+
     /// Steps every environment with its row of `actions` (float32 or float64,
     /// num_envs x action_dim) and writes the results into `outputs` in place.
     /// Every action is checked before any environment steps, so an error
@@ -319,6 +340,9 @@ impl TaskBatch {
         })
     }
 }
+
+type CopiedOutputs<'py> =
+    (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>);
 
 /// What `TaskBatch.__reduce__` passes to [`restore_batch`].
 type BatchState<'py> = (Vec<Bound<'py, PyBytes>>, Autoreset, Option<usize>, Vec<bool>);

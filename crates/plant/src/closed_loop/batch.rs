@@ -10,12 +10,17 @@
 //! computes the bits its loop computes alone, so a loop's trajectory does not
 //! depend on the batch.
 
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+
 use crate::closed_loop::sim::{ClosedLoop, Pieces, Substep, TickProgress, TickReport, TickStart};
 use crate::control::Controller;
 use crate::error::Result;
+
+#[cfg(target_arch = "x86_64")]
+use crate::physics::lanes::avx::Avx4;
 use crate::physics::lanes::{F64x4, Lane, LANES};
 use crate::physics::ode::{rk4, ros2, Method};
-use crate::physics::plant::{ModelLanes, PlantOverSubstep, PlantState, SpoolOverSubstep, STATE_DIM};
+use crate::physics::plant::{Coefficients, ModelLanes, PlantOverSubstep, PlantState, SpoolOverSubstep, STATE_DIM};
 
 /// What [`tick_batch`] keeps per loop during a tick, reused from call to
 /// call: it grows to the batch's size once, so a tick allocates nothing.
@@ -170,9 +175,10 @@ fn integrate_on_lanes<C: Controller, T: AsMut<ClosedLoop<C>> + AsRef<ClosedLoop<
 }
 
 /// ROS2 or RK4 over one whole substep of the plants on lanes. Where the
-/// processor has AVX, the same operations run four lanes per instruction
-/// instead of two (the default x86-64 build has SSE2 only); the results are
-/// the same bits either way (IEEE operations, no fused multiply-add).
+/// processor has AVX (and [`set_avx`] has not turned it off), four lanes per
+/// instruction ([`Avx4`]) instead of two (the default x86-64 build has SSE2
+/// only); the results are the same bits either way (IEEE operations, no
+/// fused multiply-add).
 #[inline(never)]
 fn step_on_lanes(
     method: Method,
@@ -182,23 +188,33 @@ fn step_on_lanes(
     h: F64x4,
 ) -> [F64x4; STATE_DIM] {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
+    if AVX.load(Relaxed) && std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the processor has AVX, the only feature the function enables.
         return unsafe { step_with_avx(method, coefficients, motion, x, h) };
     }
     lanes_step(method, coefficients, motion, x, h)
 }
 
+/// Whether the lanes may take the AVX path where the processor has it.
+static AVX: AtomicBool = AtomicBool::new(true);
+
+/// Lets the batched tick step its lanes with AVX where the processor has
+/// it (`true`, the default) or keeps them on SSE2 (`false`). The results are
+/// the same bits either way; this exists to measure and test the two paths.
+pub fn set_avx(enabled: bool) {
+    AVX.store(enabled, Relaxed);
+}
+
 #[inline(always)]
-fn lanes_step(
+fn lanes_step<L: Lane, C: Coefficients<L>>(
     method: Method,
-    coefficients: &ModelLanes,
-    motion: SpoolOverSubstep<F64x4>,
-    x: &[F64x4; STATE_DIM],
-    h: F64x4,
-) -> [F64x4; STATE_DIM] {
+    coefficients: &C,
+    motion: SpoolOverSubstep<L>,
+    x: &[L; STATE_DIM],
+    h: L,
+) -> [L; STATE_DIM] {
     let plants = PlantOverSubstep::new(coefficients, motion);
-    let t0 = F64x4::splat(0.0);
+    let t0 = L::splat(0.0);
     if method == Method::Rk4 {
         rk4::step(&plants, t0, x, h)
     } else {
@@ -206,7 +222,8 @@ fn lanes_step(
     }
 }
 
-/// [`lanes_step`] compiled for AVX.
+/// [`lanes_step`] on [`Avx4`], compiled for AVX: its lanes are gathered
+/// into AVX registers, stepped four per instruction and handed back.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn step_with_avx(
@@ -216,5 +233,8 @@ unsafe fn step_with_avx(
     x: &[F64x4; STATE_DIM],
     h: F64x4,
 ) -> [F64x4; STATE_DIM] {
-    lanes_step(method, coefficients, motion, x, h)
+    let coefficients = coefficients.map(Avx4::from_lanes);
+    let x = x.map(Avx4::from_lanes);
+    let next = lanes_step(method, &coefficients, motion.map(Avx4::from_lanes), &x, Avx4::from_lanes(h));
+    next.map(Avx4::to_lanes)
 }

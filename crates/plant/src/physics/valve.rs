@@ -22,7 +22,9 @@ pub fn dead_band(spool: f64, p: &Params) -> f64 {
 pub(crate) fn dead_band_lanes<L: Lane>(spool: L, positive_edge: L, negative_edge: L) -> L {
     L::pick(
         spool.ge(positive_edge),
+        #[inline(always)]
         || spool - positive_edge,
+        #[inline(always)]
         || L::select(spool.le(negative_edge), spool - negative_edge, L::splat(0.0)),
     )
 }

@@ -5,7 +5,7 @@
 //! The same arithmetic runs on one copy or on several lanes (`L`).
 
 use super::system::{axpy, OdeSystem};
-use crate::physics::lanes::Lane;
+use crate::physics::lanes::{self, Lane};
 
 #[inline(always)]
 pub fn step<L: Lane, S: OdeSystem<N, L>, const N: usize>(sys: &S, t: L, x: &[L; N], h: L) -> [L; N] {
@@ -14,5 +14,5 @@ pub fn step<L: Lane, S: OdeSystem<N, L>, const N: usize>(sys: &S, t: L, x: &[L; 
     let k2 = sys.derivative(t + half, &axpy(x, half, &k1));
     let k3 = sys.derivative(t + half, &axpy(x, half, &k2));
     let k4 = sys.derivative(t + h, &axpy(x, h, &k3));
-    std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]))
+    lanes::from_fn(|i| x[i] + h / 6.0 * (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]))
 }

@@ -15,21 +15,21 @@
 //! The same arithmetic runs on one copy or on several lanes (`L`).
 
 use super::system::{Arrow, OdeSystem};
-use crate::physics::lanes::Lane;
+use crate::physics::lanes::{self, Lane};
 
 /// gamma = 1 + 1/sqrt(2), the L-stable choice.
 const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
-#[inline]
+#[inline(always)]
 pub fn step<L: Lane, S: OdeSystem<N, L>, const N: usize>(sys: &S, t: L, x: &[L; N], h: L) -> [L; N] {
     let arrow = sys.arrow_jacobian(t, x);
     let w = arrow.w_matrix(h * GAMMA);
-    let drift: [L; N] = std::array::from_fn(|i| h * GAMMA * arrow.time_rate[i]);
+    let drift: [L; N] = lanes::from_fn(|i| h * GAMMA * arrow.time_rate[i]);
     let f0 = sys.derivative(t, x);
-    let k1 = w.solve(&std::array::from_fn(|i| f0[i] + drift[i]));
-    let f1 = sys.derivative(t + h, &std::array::from_fn(|i| x[i] + h * k1[i]));
-    let k2 = w.solve(&std::array::from_fn(|i| f1[i] - k1[i] * 2.0 - drift[i]));
-    std::array::from_fn(|i| x[i] + h * (k1[i] * 1.5 + k2[i] * 0.5))
+    let k1 = w.solve(&lanes::from_fn(|i| f0[i] + drift[i]));
+    let f1 = sys.derivative(t + h, &lanes::from_fn(|i| x[i] + h * k1[i]));
+    let k2 = w.solve(&lanes::from_fn(|i| f1[i] - k1[i] * 2.0 - drift[i]));
+    lanes::from_fn(|i| x[i] + h * (k1[i] * 1.5 + k2[i] * 0.5))
 }
 
 /// W = I - c A for an arrow-shaped A, kept as its parts.
@@ -47,13 +47,13 @@ pub(crate) struct ArrowW<const N: usize, L> {
 
 impl<const N: usize, L: Lane> Arrow<N, L> {
     /// W = I - c A.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn w_matrix(&self, c: L) -> ArrowW<N, L> {
         let hub = self.hub;
         let zero = L::splat(0.0);
-        let diagonal: [L; N] = std::array::from_fn(|i| L::splat(1.0) - c * self.diagonal[i]);
-        let column: [L; N] = std::array::from_fn(|i| if i == hub { zero } else { -c * self.column[i] });
-        let row: [L; N] = std::array::from_fn(|i| if i == hub { zero } else { -c * self.row[i] });
+        let diagonal: [L; N] = lanes::from_fn(|i| L::splat(1.0) - c * self.diagonal[i]);
+        let column: [L; N] = lanes::from_fn(|i| if i == hub { zero } else { -c * self.column[i] });
+        let row: [L; N] = lanes::from_fn(|i| if i == hub { zero } else { -c * self.row[i] });
         let coupling = L::sum((0..N).filter(|&i| i != hub).map(|i| row[i] * column[i] / diagonal[i]));
         ArrowW { hub, pivot: diagonal[hub] - coupling, diagonal, column, row }
     }
@@ -62,11 +62,11 @@ impl<const N: usize, L: Lane> Arrow<N, L> {
 impl<const N: usize, L: Lane> ArrowW<N, L> {
     /// The solution k of W k = r: every row but the hub's gives k_i from
     /// k_hub; substituted into the hub's row, they leave one equation.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn solve(&self, r: &[L; N]) -> [L; N] {
         let hub = self.hub;
         let reduced = L::sum((0..N).filter(|&i| i != hub).map(|i| self.row[i] * r[i] / self.diagonal[i]));
         let k_hub = (r[hub] - reduced) / self.pivot;
-        std::array::from_fn(|i| if i == hub { k_hub } else { (r[i] - self.column[i] * k_hub) / self.diagonal[i] })
+        lanes::from_fn(|i| if i == hub { k_hub } else { (r[i] - self.column[i] * k_hub) / self.diagonal[i] })
     }
 }

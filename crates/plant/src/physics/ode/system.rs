@@ -1,7 +1,7 @@
 //! What the integrators step: the system's right-hand side and its
 //! Jacobian's shape, shared by every method's module.
 
-use crate::physics::lanes::Lane;
+use crate::physics::lanes::{self, Lane};
 
 /// The right-hand side of an ODE with an `N`-dimensional state, on one copy
 /// (`L = f64`) or on several at once (a [`Lane`] type; [`ros2`](super::ros2) only).
@@ -42,5 +42,5 @@ pub struct Arrow<const N: usize, L = f64> {
 /// `x + h * k`, element-wise.
 #[inline(always)]
 pub(crate) fn axpy<L: Lane, const N: usize>(x: &[L; N], h: L, k: &[L; N]) -> [L; N] {
-    std::array::from_fn(|i| x[i] + h * k[i])
+    lanes::from_fn(|i| x[i] + h * k[i])
 }

@@ -24,18 +24,26 @@ macro_rules! coefficients {
 
         /// The constants of [`LANES`] plants, one per lane (structure of arrays).
         #[derive(Debug, Clone, Copy)]
-        pub(crate) struct ModelLanes {
-            $($name: F64x4,)*
+        pub(crate) struct ModelLanes<L = F64x4> {
+            $($name: L,)*
         }
 
-        impl Coefficients<F64x4> for ModelLanes {
-            $(#[inline(always)] fn $name(&self) -> F64x4 { self.$name })*
+        impl<L: Lane> Coefficients<L> for ModelLanes<L> {
+            $(#[inline(always)] fn $name(&self) -> L { self.$name })*
         }
 
         impl ModelLanes {
             /// The constants of `models`, lane i from `models[i]`.
             pub(crate) fn gather(models: [&Model; LANES]) -> Self {
                 Self { $($name: F64x4::from_array(models.map(|$model| $value)),)* }
+            }
+        }
+
+        impl<L: Copy> ModelLanes<L> {
+            /// The same constants in another lane type.
+            #[inline(always)]
+            pub(crate) fn map<M>(&self, f: impl Fn(L) -> M) -> ModelLanes<M> {
+                ModelLanes { $($name: f(self.$name),)* }
             }
         }
     };
@@ -106,7 +114,9 @@ pub(crate) fn orifice<L: Lane>(m: &impl Coefficients<L>, dp: L) -> L {
     let s = dp * m.inv_laminar_dp();
     L::pick(
         s.abs().ge(c(1.0)),
+        #[inline(always)]
         || (m.two_over_rho() * dp.abs()).sqrt().copysign(dp),
+        #[inline(always)]
         || m.laminar_root() * 0.25 * s * (c::<L>(5.0) - s * s),
     )
 }
@@ -117,7 +127,9 @@ pub(crate) fn orifice_slope<L: Lane>(m: &impl Coefficients<L>, dp: L) -> L {
     let s = dp * m.inv_laminar_dp();
     L::pick(
         s.abs().ge(c(1.0)),
+        #[inline(always)]
         || m.two_over_rho() * 0.5 / (m.two_over_rho() * dp.abs()).sqrt(),
+        #[inline(always)]
         || m.laminar_root() * 0.25 * (c::<L>(5.0) - s * 3.0 * s) * m.inv_laminar_dp(),
     )
 }
@@ -125,7 +137,13 @@ pub(crate) fn orifice_slope<L: Lane>(m: &impl Coefficients<L>, dp: L) -> L {
 /// The drop across the open valve, eq. (6) with s(x_v) of eq. (11).
 #[inline(always)]
 pub(crate) fn valve_drop<L: Lane>(m: &impl Coefficients<L>, x_v: L, p_c: L) -> L {
-    L::pick(x_v.ge(c(0.0)), || m.p_h() - p_c, || p_c - m.p_l())
+    L::pick(
+        x_v.ge(c(0.0)),
+        #[inline(always)]
+        || m.p_h() - p_c,
+        #[inline(always)]
+        || p_c - m.p_l(),
+    )
 }
 
 /// [`Model::valve_flow`], eq. (6).
@@ -152,20 +170,38 @@ pub(crate) fn spring_stiffness<L: Lane>(m: &impl Coefficients<L>, lift: L) -> L 
 pub(crate) fn bristle_limit<L: Lane>(m: &impl Coefficients<L>, velocity: L) -> L {
     let r = velocity * m.inv_stribeck_velocity();
     let r2 = r * r;
-    L::pick(r2.gt(m.stribeck_cutoff()), || m.alpha0(), || m.alpha0() + m.alpha1() * (-r2).exp())
+    L::pick(
+        r2.gt(m.stribeck_cutoff()),
+        #[inline(always)]
+        || m.alpha0(),
+        #[inline(always)]
+        || m.alpha0() + m.alpha1() * (-r2).exp(),
+    )
 }
 
 /// [`Model::bristle_rate`], eq. (22).
 #[inline(always)]
 pub(crate) fn bristle_rate<L: Lane>(m: &impl Coefficients<L>, velocity: L, bristle: L) -> L {
-    L::pick(velocity.eq(c(0.0)), || c(0.0), || velocity - velocity.abs() / bristle_limit(m, velocity) * bristle)
+    L::pick(
+        velocity.eq(c(0.0)),
+        #[inline(always)]
+        || c(0.0),
+        #[inline(always)]
+        || velocity - velocity.abs() / bristle_limit(m, velocity) * bristle,
+    )
 }
 
 /// [`Model::friction_coefficient`], eqs. (15)-(16).
 #[inline(always)]
 pub(crate) fn friction_coefficient<L: Lane>(m: &impl Coefficients<L>, lift: L, velocity: L) -> L {
     let mu = L::select(velocity.ge(c(0.0)), m.mu_d_pos(), m.mu_d_neg());
-    L::pick(lift.eq(c(0.0)), || mu, || mu * (lift * m.inv_four_x_max()).exp())
+    L::pick(
+        lift.eq(c(0.0)),
+        #[inline(always)]
+        || mu,
+        #[inline(always)]
+        || mu * (lift * m.inv_four_x_max()).exp(),
+    )
 }
 
 /// [`Model::friction_force`], eq. (14).
@@ -190,8 +226,32 @@ pub(crate) fn net_force<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, fr
 #[inline(always)]
 pub(crate) fn held_by_stop<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, force: L) -> L::Mask {
     let zero = c::<L>(0.0);
-    let on_seat = || L::both(s.lift.le(zero), || L::both(s.velocity.le(zero), || force.le(zero)));
-    let at_stroke_end = || L::both(s.lift.ge(m.stroke_end()), || L::both(s.velocity.ge(zero), || force.ge(zero)));
+    let on_seat = || {
+        L::both(
+            s.lift.le(zero),
+            #[inline(always)]
+            || {
+                L::both(
+                    s.velocity.le(zero),
+                    #[inline(always)]
+                    || force.le(zero),
+                )
+            },
+        )
+    };
+    let at_stroke_end = || {
+        L::both(
+            s.lift.ge(m.stroke_end()),
+            #[inline(always)]
+            || {
+                L::both(
+                    s.velocity.ge(zero),
+                    #[inline(always)]
+                    || force.ge(zero),
+                )
+            },
+        )
+    };
     L::either(on_seat(), at_stroke_end)
 }
 
@@ -276,14 +336,32 @@ pub(crate) fn arrow_jacobian<L: Lane>(
     let moving = |value: L| L::select(held, zero, value);
     let coefficient = friction_coefficient(m, s.lift, v);
     let still = v.eq(zero);
-    let z_self = L::pick(still, || zero, || -v.abs() / bristle_limit(m, v));
-    let z_of_v = L::pick(still, || c(1.0), || c::<L>(1.0) - c::<L>(1.0).copysign(v) * s.bristle / bristle_limit(m, v));
+    let z_self = L::pick(
+        still,
+        #[inline(always)]
+        || zero,
+        #[inline(always)]
+        || -v.abs() / bristle_limit(m, v),
+    );
+    let z_of_v = L::pick(
+        still,
+        #[inline(always)]
+        || c(1.0),
+        #[inline(always)]
+        || c::<L>(1.0) - c::<L>(1.0).copysign(v) * s.bristle / bristle_limit(m, v),
+    );
     arrow.diagonal[5] = moving(z_self);
     arrow.diagonal[1] = moving(-coefficient * (m.sigma1() * z_of_v + m.sigma2()) * m.inv_m());
     arrow.column =
         [c(1.0), zero, -m.beta_over_v_b() * m.a_b(), -m.beta_over_v_c() * m.a_c(), m.beta_over_v_d() * m.a_d(), z_of_v]
             .map(moving);
-    let friction_of_lift = L::pick(s.lift.eq(zero), || zero, || friction * m.inv_four_x_max());
+    let friction_of_lift = L::pick(
+        s.lift.eq(zero),
+        #[inline(always)]
+        || zero,
+        #[inline(always)]
+        || friction * m.inv_four_x_max(),
+    );
     arrow.row = [
         -(spring_stiffness(m, s.lift) + friction_of_lift) * m.inv_m(),
         zero,
@@ -308,7 +386,17 @@ pub(crate) fn rhs<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, x_v: L) 
     let lift_rate = L::select(held, zero, v);
     let [p_b_rate, p_c_rate, p_d_rate] = pressure_rates(m, s, lift_rate, x_v);
     let p_min = m.p_min();
-    let floor = |pressure: L, rate: L| L::select(L::both(pressure.le(p_min), || rate.lt(zero)), zero, rate);
+    let floor = |pressure: L, rate: L| {
+        L::select(
+            L::both(
+                pressure.le(p_min),
+                #[inline(always)]
+                || rate.lt(zero),
+            ),
+            zero,
+            rate,
+        )
+    };
     PlantState {
         lift: lift_rate,
         velocity: L::select(held, zero, force * m.inv_m()),

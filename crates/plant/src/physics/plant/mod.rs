@@ -15,7 +15,7 @@ mod model;
 mod state;
 mod substep;
 
-pub(crate) use equations::ModelLanes;
+pub(crate) use equations::{Coefficients, ModelLanes};
 pub use model::Model;
 pub use state::{PlantState, STATE_DIM};
 pub(crate) use substep::{project_onto_stops, HeldSubsteps, PlantOverSubstep, SpoolOverSubstep, MAX_PIECE_BOUNDS};

@@ -32,6 +32,15 @@ impl<L: Lane> SpoolOverSubstep<L> {
     }
 }
 
+impl<L: Copy> SpoolOverSubstep<L> {
+    /// The same motion in another lane type.
+    #[inline(always)]
+    pub(crate) fn map<M>(self, f: impl Fn(L) -> M) -> SpoolOverSubstep<M> {
+        let (a, b, c) = self.spool;
+        SpoolOverSubstep { t0: f(self.t0), inv_h: f(self.inv_h), spool: (f(a), f(b), f(c)) }
+    }
+}
+
 impl SpoolOverSubstep<F64x4> {
     /// The motions of [`LANES`] substeps, lane i from `motions[i]`.
     #[inline]
@@ -78,7 +87,11 @@ impl<'a, C: Coefficients<L>, L: Lane> PlantOverSubstep<'a, C, L> {
         let limit = m.spool_limit();
         let spool = (qa * s + qb) * s + qc;
         let opening = dead_band_lanes(spool.clamp(-limit, limit), m.dead_band_pos(), m.dead_band_neg());
-        let moving = L::both(spool.abs().lt(limit), || !opening.eq(L::splat(0.0)));
+        let moving = L::both(
+            spool.abs().lt(limit),
+            #[inline(always)]
+            || !opening.eq(L::splat(0.0)),
+        );
         (opening, L::select(moving, (qa * 2.0 * s + qb) * inv_h, L::splat(0.0)))
     }
 }

@@ -10,6 +10,9 @@
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx;
+
 /// A number type of the plant's equations: `f64`, or several `f64` lanes.
 pub trait Lane:
     Copy
@@ -62,6 +65,19 @@ pub trait Lane:
     fn sum(terms: impl Iterator<Item = Self>) -> Self {
         terms.fold(Self::splat(-0.0), |total, term| total + term)
     }
+}
+
+/// `std::array::from_fn` over lanes, inlined where it is called, so that
+/// the lane arithmetic of `f` compiles with the caller's target features
+/// (the AVX lane step's, `closed_loop::batch`; std's `from_fn` may stay a
+/// function of its own, compiled without). The same values, in index order.
+#[inline(always)]
+pub(crate) fn from_fn<L: Lane, const N: usize>(mut f: impl FnMut(usize) -> L) -> [L; N] {
+    let mut values = [L::splat(0.0); N];
+    for (i, value) in values.iter_mut().enumerate() {
+        *value = f(i);
+    }
+    values
 }
 
 impl Lane for f64 {
@@ -315,16 +331,25 @@ mod tests {
 
     #[test]
     fn every_lane_computes_the_bits_of_its_scalar() {
+        lanes_compute_the_bits_of_their_scalars(F64x4::from_array, F64x4::to_array);
+    }
+
+    /// Every operation of the lanes `L` (made by `from`, read by `to`) against
+    /// `f64`'s on each lane, bit for bit.
+    pub(super) fn lanes_compute_the_bits_of_their_scalars<L: Lane>(
+        from: fn([f64; LANES]) -> L,
+        to: fn(L) -> [f64; LANES],
+    ) {
         for &a in &SAMPLES {
-            let lanes_a = F64x4::from_array([a, -a, a * 0.5, a + 1.0]);
+            let lanes_a = from([a, -a, a * 0.5, a + 1.0]);
             for &b in &SAMPLES {
-                let lanes_b = F64x4::from_array([b, b, -b, b * 3.0]);
-                let scalar_a = lanes_a.to_array();
-                let scalar_b = lanes_b.to_array();
-                let check = |name: &str, lanes: F64x4, scalar: &dyn Fn(f64, f64) -> f64| {
+                let lanes_b = from([b, b, -b, b * 3.0]);
+                let scalar_a = to(lanes_a);
+                let scalar_b = to(lanes_b);
+                let check = |name: &str, lanes: L, scalar: &dyn Fn(f64, f64) -> f64| {
                     for i in 0..LANES {
                         let expected = scalar(scalar_a[i], scalar_b[i]);
-                        let got = lanes.to_array()[i];
+                        let got = to(lanes)[i];
                         assert!(
                             got.to_bits() == expected.to_bits() || (got.is_nan() && expected.is_nan()),
                             "{name}({}, {}): lane {got:e}, scalar {expected:e}",
@@ -343,17 +368,17 @@ mod tests {
                 check("neg", -lanes_a, &|x, _| -x);
                 check("exp", (lanes_a * 1e-3).exp(), &|x, _| crate::physics::exp::exp(x * 1e-3));
                 check("exp far", (lanes_a * 3.0).exp(), &|x, _| crate::physics::exp::exp(x * 3.0));
-                check("clamp", lanes_a.clamp(F64x4::splat(-2.0), F64x4::splat(7.0)), &|x, _| x.clamp(-2.0, 7.0));
-                let pick = |mask: Mask4| F64x4::pick(mask, || lanes_a, || lanes_b);
+                check("clamp", lanes_a.clamp(L::splat(-2.0), L::splat(7.0)), &|x, _| x.clamp(-2.0, 7.0));
+                let pick = |mask: L::Mask| L::pick(mask, || lanes_a, || lanes_b);
                 check("lt", pick(lanes_a.lt(lanes_b)), &|x, y| if x < y { x } else { y });
                 check("le", pick(lanes_a.le(lanes_b)), &|x, y| if x <= y { x } else { y });
                 check("gt", pick(lanes_a.gt(lanes_b)), &|x, y| if x > y { x } else { y });
                 check("ge", pick(lanes_a.ge(lanes_b)), &|x, y| if x >= y { x } else { y });
                 check("eq", pick(lanes_a.eq(lanes_b)), &|x, y| if x == y { x } else { y });
                 check("not", pick(!lanes_a.eq(lanes_b)), &|x, y| if x != y { x } else { y });
-                let (positive, below_one) = (lanes_a.gt(F64x4::splat(0.0)), lanes_b.lt(F64x4::splat(1.0)));
+                let (positive, below_one) = (lanes_a.gt(L::splat(0.0)), lanes_b.lt(L::splat(1.0)));
                 check("and", pick(positive & below_one), &|x, y| if x > 0.0 && y < 1.0 { x } else { y });
-                check("both", pick(F64x4::both(positive, || below_one)), &|x, y| {
+                check("both", pick(L::both(positive, || below_one)), &|x, y| {
                     if x > 0.0 && y < 1.0 {
                         x
                     } else {
@@ -361,7 +386,7 @@ mod tests {
                     }
                 });
                 check("or", pick(positive | below_one), &|x, y| if x > 0.0 || y < 1.0 { x } else { y });
-                check("either", pick(F64x4::either(positive, || below_one)), &|x, y| {
+                check("either", pick(L::either(positive, || below_one)), &|x, y| {
                     if x > 0.0 || y < 1.0 {
                         x
                     } else {
