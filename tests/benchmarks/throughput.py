@@ -56,7 +56,7 @@ def rate(step: Callable[[], None], copies: int, seconds: float) -> float:
 def single_env(seconds: float, env_id: str = ENV_ID) -> float:
     env = gym.make(env_id)
     env.reset(seed=0)
-    action = np.zeros(1, np.float32)
+    action = np.zeros(env.action_space.shape, np.float32)
 
     def step() -> None:
         _, _, terminated, truncated, _ = env.step(action)
@@ -69,7 +69,7 @@ def single_env(seconds: float, env_id: str = ENV_ID) -> float:
 def rust_vector(n: int, seconds: float, threads: int | None = None, env_id: str = ENV_ID, **kwargs: Any) -> float:
     vec = gym.make_vec(env_id, num_envs=n, num_threads=threads, **kwargs)
     vec.reset(seed=0)
-    actions = np.zeros((n, 1), np.float32)
+    actions = np.zeros(vec.action_space.shape, np.float32)
     return rate(lambda: vec.step(actions), n, seconds)
 
 
