@@ -17,7 +17,7 @@ use std::arch::x86_64::{
 };
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
-use super::{F64x4, Lane, LANES};
+use super::{four, F64x4, FourLanes, Lane, LANES};
 
 /// Four `f64` lanes in one AVX register.
 #[derive(Debug, Clone, Copy)]
@@ -54,10 +54,19 @@ impl Avx4 {
     }
 }
 
-impl AvxMask {
+impl FourLanes for Avx4 {
     #[inline(always)]
-    fn bits(self) -> i32 {
-        unsafe { _mm256_movemask_pd(self.0) }
+    fn load(values: [f64; LANES]) -> Self {
+        Self::from_array(values)
+    }
+    #[inline(always)]
+    fn store(self) -> [f64; LANES] {
+        self.to_array()
+    }
+    #[inline(always)]
+    fn bits(mask: AvxMask) -> u32 {
+        // movemask sets the low four bits only.
+        unsafe { _mm256_movemask_pd(mask.0) as u32 }
     }
 }
 
@@ -150,14 +159,7 @@ impl Lane for Avx4 {
     }
     #[inline(always)]
     fn exp(self) -> Self {
-        use crate::physics::exp::{exp, exp_reduced, exp_scale, TABLE_PATH_HIGH, TABLE_PATH_LOW};
-        let in_table = Self::both(self.gt(Self::splat(TABLE_PATH_LOW)), || self.lt(Self::splat(TABLE_PATH_HIGH)));
-        if !Self::all(in_table) {
-            return Self::from_array(self.to_array().map(exp));
-        }
-        let (shifted, expm1) = exp_reduced(self);
-        let scale = Self::from_array(shifted.to_array().map(|s| exp_scale(s.to_bits())));
-        scale + scale * expm1
+        four::exp(self)
     }
     avx_compare!(lt, _CMP_LT_OQ);
     avx_compare!(le, _CMP_LE_OQ);
@@ -166,41 +168,23 @@ impl Lane for Avx4 {
     avx_compare!(eq, _CMP_EQ_OQ);
     #[inline(always)]
     fn all(mask: AvxMask) -> bool {
-        mask.bits() == 0b1111
+        four::all::<Self>(mask)
     }
     #[inline(always)]
     fn both(a: AvxMask, b: impl FnOnce() -> AvxMask) -> AvxMask {
-        if a.bits() == 0 {
-            a
-        } else {
-            a & b()
-        }
+        four::both::<Self>(a, b)
     }
     #[inline(always)]
     fn either(a: AvxMask, b: impl FnOnce() -> AvxMask) -> AvxMask {
-        if a.bits() == 0b1111 {
-            a
-        } else {
-            a | b()
-        }
+        four::either::<Self>(a, b)
     }
     #[inline(always)]
     fn select(mask: AvxMask, yes: Self, no: Self) -> Self {
         Self(unsafe { _mm256_blendv_pd(no.0, yes.0, mask.0) })
     }
-    /// Each side is called from one place only, so that it inlines here and
-    /// compiles with AVX (a side called from two would stay a function of
-    /// its own, compiled without).
     #[inline(always)]
     fn pick(mask: AvxMask, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
-        let bits = mask.bits();
-        let yes = (bits != 0).then(yes);
-        let no = (bits != 0b1111).then(no);
-        match (yes, no) {
-            (Some(yes), Some(no)) => Self::select(mask, yes, no),
-            (Some(only), None) | (None, Some(only)) => only,
-            (None, None) => unreachable!("a mask's bits are all set, none set, or mixed"),
-        }
+        four::pick(mask, yes, no)
     }
 }
 

@@ -156,6 +156,76 @@ impl Lane for f64 {
 /// Copies per [`F64x4`].
 pub const LANES: usize = 4;
 
+/// A type of [`LANES`] `f64` lanes (SSE2's [`F64x4`], AVX's `Avx4`): its
+/// loads, stores and mask bits, from which [`four`] writes the rest of
+/// [`Lane`] once for both.
+pub(crate) trait FourLanes: Lane {
+    fn load(values: [f64; LANES]) -> Self;
+    fn store(self) -> [f64; LANES];
+    /// Bit i set where lane i of `mask` holds.
+    fn bits(mask: Self::Mask) -> u32;
+}
+
+/// The parts of [`Lane`] that every [`FourLanes`] type computes alike.
+pub(crate) mod four {
+    use super::FourLanes;
+
+    const ALL: u32 = 0b1111;
+
+    #[inline(always)]
+    pub(crate) fn all<L: FourLanes>(mask: L::Mask) -> bool {
+        L::bits(mask) == ALL
+    }
+
+    #[inline(always)]
+    pub(crate) fn both<L: FourLanes>(a: L::Mask, b: impl FnOnce() -> L::Mask) -> L::Mask {
+        if L::bits(a) == 0 {
+            a
+        } else {
+            a & b()
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn either<L: FourLanes>(a: L::Mask, b: impl FnOnce() -> L::Mask) -> L::Mask {
+        if L::bits(a) == ALL {
+            a
+        } else {
+            a | b()
+        }
+    }
+
+    /// Each side is called from one place only, so that it inlines into its
+    /// caller (and, on AVX, compiles with AVX: a side called from two would
+    /// stay a function of its own, compiled without).
+    #[inline(always)]
+    pub(crate) fn pick<L: FourLanes>(mask: L::Mask, yes: impl FnOnce() -> L, no: impl FnOnce() -> L) -> L {
+        let bits = L::bits(mask);
+        let yes = (bits != 0).then(yes);
+        let no = (bits != ALL).then(no);
+        match (yes, no) {
+            (Some(yes), Some(no)) => L::select(mask, yes, no),
+            (Some(only), None) | (None, Some(only)) => only,
+            (None, None) => unreachable!("a mask's bits are all set, none set, or mixed"),
+        }
+    }
+
+    /// e^x per lane by [`crate::physics::exp::exp`]'s arithmetic: its table
+    /// path on the lanes where every lane is in the table's range, else each
+    /// lane by `exp`.
+    #[inline(always)]
+    pub(crate) fn exp<L: FourLanes>(x: L) -> L {
+        use crate::physics::exp::{exp, exp_reduced, exp_scale, TABLE_PATH_HIGH, TABLE_PATH_LOW};
+        let in_table = both::<L>(x.gt(L::splat(TABLE_PATH_LOW)), || x.lt(L::splat(TABLE_PATH_HIGH)));
+        if !all::<L>(in_table) {
+            return L::load(x.store().map(exp));
+        }
+        let (shifted, expm1) = exp_reduced(x);
+        let scale = L::load(shifted.store().map(|s| exp_scale(s.to_bits())));
+        scale + scale * expm1
+    }
+}
+
 /// Four `f64` lanes (`wide::f64x4`: one AVX instruction where the build
 /// enables AVX, two SSE2 instructions otherwise).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -176,10 +246,18 @@ impl F64x4 {
     }
 }
 
-impl Mask4 {
+impl FourLanes for F64x4 {
     #[inline(always)]
-    fn bits(self) -> u32 {
-        self.0.to_bitmask()
+    fn load(values: [f64; LANES]) -> Self {
+        Self::from_array(values)
+    }
+    #[inline(always)]
+    fn store(self) -> [f64; LANES] {
+        self.to_array()
+    }
+    #[inline(always)]
+    fn bits(mask: Mask4) -> u32 {
+        mask.0.to_bitmask()
     }
 }
 
@@ -258,14 +336,7 @@ impl Lane for F64x4 {
     }
     #[inline(always)]
     fn exp(self) -> Self {
-        use crate::physics::exp::{exp, exp_reduced, exp_scale, TABLE_PATH_HIGH, TABLE_PATH_LOW};
-        let in_table = Self::both(self.gt(Self::splat(TABLE_PATH_LOW)), || self.lt(Self::splat(TABLE_PATH_HIGH)));
-        if !Self::all(in_table) {
-            return Self::from_array(self.to_array().map(exp));
-        }
-        let (shifted, expm1) = exp_reduced(self);
-        let scale = Self::from_array(shifted.0.to_bits().to_array().map(exp_scale));
-        scale + scale * expm1
+        four::exp(self)
     }
     #[inline(always)]
     fn lt(self, other: Self) -> Mask4 {
@@ -289,23 +360,15 @@ impl Lane for F64x4 {
     }
     #[inline(always)]
     fn all(mask: Mask4) -> bool {
-        mask.bits() == 0b1111
+        four::all::<Self>(mask)
     }
     #[inline(always)]
     fn both(a: Mask4, b: impl FnOnce() -> Mask4) -> Mask4 {
-        if a.bits() == 0 {
-            a
-        } else {
-            a & b()
-        }
+        four::both::<Self>(a, b)
     }
     #[inline(always)]
     fn either(a: Mask4, b: impl FnOnce() -> Mask4) -> Mask4 {
-        if a.bits() == 0b1111 {
-            a
-        } else {
-            a | b()
-        }
+        four::either::<Self>(a, b)
     }
     #[inline(always)]
     fn select(mask: Mask4, yes: Self, no: Self) -> Self {
@@ -313,11 +376,7 @@ impl Lane for F64x4 {
     }
     #[inline(always)]
     fn pick(mask: Mask4, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
-        match mask.bits() {
-            0b1111 => yes(),
-            0 => no(),
-            _ => Self::select(mask, yes(), no()),
-        }
+        four::pick(mask, yes, no)
     }
 }
 
