@@ -137,6 +137,7 @@ macro_rules! avx_compare {
 
 impl Lane for Avx4 {
     type Mask = AvxMask;
+    four_lane_methods!();
 
     #[inline(always)]
     fn splat(value: f64) -> Self {
@@ -157,34 +158,14 @@ impl Lane for Avx4 {
             Self(_mm256_or_pd(_mm256_andnot_pd(sign_bit, self.0), _mm256_and_pd(sign_bit, sign.0)))
         }
     }
-    #[inline(always)]
-    fn exp(self) -> Self {
-        four::exp(self)
-    }
     avx_compare!(lt, _CMP_LT_OQ);
     avx_compare!(le, _CMP_LE_OQ);
     avx_compare!(gt, _CMP_GT_OQ);
     avx_compare!(ge, _CMP_GE_OQ);
     avx_compare!(eq, _CMP_EQ_OQ);
     #[inline(always)]
-    fn all(mask: AvxMask) -> bool {
-        four::all::<Self>(mask)
-    }
-    #[inline(always)]
-    fn both(a: AvxMask, b: impl FnOnce() -> AvxMask) -> AvxMask {
-        four::both::<Self>(a, b)
-    }
-    #[inline(always)]
-    fn either(a: AvxMask, b: impl FnOnce() -> AvxMask) -> AvxMask {
-        four::either::<Self>(a, b)
-    }
-    #[inline(always)]
     fn select(mask: AvxMask, yes: Self, no: Self) -> Self {
         Self(unsafe { _mm256_blendv_pd(no.0, yes.0, mask.0) })
-    }
-    #[inline(always)]
-    fn pick(mask: AvxMask, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
-        four::pick(mask, yes, no)
     }
 }
 

@@ -10,6 +10,33 @@
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
+/// The methods of [`Lane`] that every [`FourLanes`] type takes from
+/// [`four`], inside its `impl Lane`.
+macro_rules! four_lane_methods {
+    () => {
+        #[inline(always)]
+        fn exp(self) -> Self {
+            four::exp(self)
+        }
+        #[inline(always)]
+        fn all(mask: Self::Mask) -> bool {
+            four::all::<Self>(mask)
+        }
+        #[inline(always)]
+        fn both(a: Self::Mask, b: impl FnOnce() -> Self::Mask) -> Self::Mask {
+            four::both::<Self>(a, b)
+        }
+        #[inline(always)]
+        fn either(a: Self::Mask, b: impl FnOnce() -> Self::Mask) -> Self::Mask {
+            four::either::<Self>(a, b)
+        }
+        #[inline(always)]
+        fn pick(mask: Self::Mask, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
+            four::pick(mask, yes, no)
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx;
 
@@ -317,6 +344,7 @@ impl Not for Mask4 {
 
 impl Lane for F64x4 {
     type Mask = Mask4;
+    four_lane_methods!();
 
     #[inline(always)]
     fn splat(value: f64) -> Self {
@@ -333,10 +361,6 @@ impl Lane for F64x4 {
     #[inline(always)]
     fn copysign(self, sign: Self) -> Self {
         Self(self.0.copysign(sign.0))
-    }
-    #[inline(always)]
-    fn exp(self) -> Self {
-        four::exp(self)
     }
     #[inline(always)]
     fn lt(self, other: Self) -> Mask4 {
@@ -359,24 +383,8 @@ impl Lane for F64x4 {
         Mask4(self.0.simd_eq(other.0))
     }
     #[inline(always)]
-    fn all(mask: Mask4) -> bool {
-        four::all::<Self>(mask)
-    }
-    #[inline(always)]
-    fn both(a: Mask4, b: impl FnOnce() -> Mask4) -> Mask4 {
-        four::both::<Self>(a, b)
-    }
-    #[inline(always)]
-    fn either(a: Mask4, b: impl FnOnce() -> Mask4) -> Mask4 {
-        four::either::<Self>(a, b)
-    }
-    #[inline(always)]
     fn select(mask: Mask4, yes: Self, no: Self) -> Self {
         Self(mask.0.select(yes.0, no.0))
-    }
-    #[inline(always)]
-    fn pick(mask: Mask4, yes: impl FnOnce() -> Self, no: impl FnOnce() -> Self) -> Self {
-        four::pick(mask, yes, no)
     }
 }
 
