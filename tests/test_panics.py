@@ -58,6 +58,7 @@ def entry_points(tmp_path: Path) -> dict[str, Callable[[], Any]]:
         "TaskBatch.reset": lambda: two.reset([None, None]),
         "TaskBatch.step_one": lambda: one.step_one([0.0]),
         "TaskBatch.step_into": lambda: two.step_into(np.zeros((2, 1))),
+        "TaskBatch.copied_outputs": two.copied_outputs,
         "TaskBatch.ended": lambda: two.ended,
         "TaskBatch.outputs": lambda: two.outputs,
         "TaskBatch.__reduce__": two.__reduce__,
