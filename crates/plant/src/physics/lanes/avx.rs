@@ -35,33 +35,24 @@ pub(crate) struct AvxMask(__m256d);
 impl Avx4 {
     #[inline(always)]
     pub(crate) fn from_lanes(lanes: F64x4) -> Self {
-        let values = lanes.to_array();
-        Self(unsafe { _mm256_loadu_pd(values.as_ptr()) })
+        Self::from_array(lanes.to_array())
     }
     #[inline(always)]
     pub(crate) fn to_lanes(self) -> F64x4 {
         F64x4::from_array(self.to_array())
     }
-    #[inline(always)]
-    pub(crate) fn to_array(self) -> [f64; LANES] {
-        let mut values = [0.0; LANES];
-        unsafe { _mm256_storeu_pd(values.as_mut_ptr(), self.0) };
-        values
-    }
-    #[inline(always)]
-    pub(crate) fn from_array(values: [f64; LANES]) -> Self {
-        Self(unsafe { _mm256_loadu_pd(values.as_ptr()) })
-    }
 }
 
 impl FourLanes for Avx4 {
     #[inline(always)]
-    fn load(values: [f64; LANES]) -> Self {
-        Self::from_array(values)
+    fn from_array(values: [f64; LANES]) -> Self {
+        Self(unsafe { _mm256_loadu_pd(values.as_ptr()) })
     }
     #[inline(always)]
-    fn store(self) -> [f64; LANES] {
-        self.to_array()
+    fn to_array(self) -> [f64; LANES] {
+        let mut values = [0.0; LANES];
+        unsafe { _mm256_storeu_pd(values.as_mut_ptr(), self.0) };
+        values
     }
     #[inline(always)]
     fn bits(mask: AvxMask) -> u32 {
@@ -172,6 +163,7 @@ impl Lane for Avx4 {
 #[cfg(test)]
 mod tests {
     use super::Avx4;
+    use crate::physics::lanes::FourLanes;
 
     /// Every operation against `f64`'s, as the SSE2 lanes are tested, where
     /// the processor has AVX.

@@ -187,8 +187,8 @@ pub const LANES: usize = 4;
 /// loads, stores and mask bits, from which [`four`] writes the rest of
 /// [`Lane`] once for both.
 pub(crate) trait FourLanes: Lane {
-    fn load(values: [f64; LANES]) -> Self;
-    fn store(self) -> [f64; LANES];
+    fn from_array(values: [f64; LANES]) -> Self;
+    fn to_array(self) -> [f64; LANES];
     /// Bit i set where lane i of `mask` holds.
     fn bits(mask: Self::Mask) -> u32;
 }
@@ -245,10 +245,10 @@ pub(crate) mod four {
         use crate::physics::exp::{exp, exp_reduced, exp_scale, TABLE_PATH_HIGH, TABLE_PATH_LOW};
         let in_table = both::<L>(x.gt(L::splat(TABLE_PATH_LOW)), || x.lt(L::splat(TABLE_PATH_HIGH)));
         if !all::<L>(in_table) {
-            return L::load(x.store().map(exp));
+            return L::from_array(x.to_array().map(exp));
         }
         let (shifted, expm1) = exp_reduced(x);
-        let scale = L::load(shifted.store().map(|s| exp_scale(s.to_bits())));
+        let scale = L::from_array(shifted.to_array().map(|s| exp_scale(s.to_bits())));
         scale + scale * expm1
     }
 }
@@ -273,14 +273,16 @@ impl F64x4 {
     }
 }
 
+/// The inherent `from_array` and `to_array` above (which these call: an
+/// inherent function comes first).
 impl FourLanes for F64x4 {
     #[inline(always)]
-    fn load(values: [f64; LANES]) -> Self {
+    fn from_array(values: [f64; LANES]) -> Self {
         Self::from_array(values)
     }
     #[inline(always)]
-    fn store(self) -> [f64; LANES] {
-        self.to_array()
+    fn to_array(self) -> [f64; LANES] {
+        Self::to_array(self)
     }
     #[inline(always)]
     fn bits(mask: Mask4) -> u32 {
