@@ -225,34 +225,11 @@ pub(crate) fn net_force<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, fr
 /// [`Model::held_by_stop`].
 #[inline(always)]
 pub(crate) fn held_by_stop<L: Lane>(m: &impl Coefficients<L>, s: &PlantState<L>, force: L) -> L::Mask {
+    // All six comparisons are taken (a few instructions; no short circuit needed).
     let zero = c::<L>(0.0);
-    let on_seat = || {
-        L::both(
-            s.lift.le(zero),
-            #[inline(always)]
-            || {
-                L::both(
-                    s.velocity.le(zero),
-                    #[inline(always)]
-                    || force.le(zero),
-                )
-            },
-        )
-    };
-    let at_stroke_end = || {
-        L::both(
-            s.lift.ge(m.stroke_end()),
-            #[inline(always)]
-            || {
-                L::both(
-                    s.velocity.ge(zero),
-                    #[inline(always)]
-                    || force.ge(zero),
-                )
-            },
-        )
-    };
-    L::either(on_seat(), at_stroke_end)
+    let on_seat = s.lift.le(zero) & s.velocity.le(zero) & force.le(zero);
+    let at_stroke_end = s.lift.ge(m.stroke_end()) & s.velocity.ge(zero) & force.ge(zero);
+    on_seat | at_stroke_end
 }
 
 /// [`Model::chamber_b_rate`], eqs. (2), (5), (8).
