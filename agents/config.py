@@ -50,6 +50,7 @@ OWN_KEYS = {
     "normalize": "true, false or VecNormalize keyword arguments",
     "env_kwargs": "environment keyword arguments, under those of the command line",
     "initial_action_scale": "factor on the initial weights of the action output (residuals start near zero)",
+    "actor_warmup_steps": "environment steps over which only the critic learns (the actor and the entropy coefficient are held; off-policy algorithms)",
 }
 #: Constructor arguments the command sets itself.
 RESERVED = {"self", "env", "policy", "verbose", "seed", "device", "tensorboard_log", "_init_setup_model"}

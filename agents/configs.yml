@@ -130,6 +130,20 @@ residual-v3-nominal:
   override: {initial_action_scale: 0.01, gamma: 0.995}
   constraint: *spec_constraint
 
+# The check run with the actor held for its first 50 000 steps
+# (actor_warmup_steps): residual-v3-horizon whose critic first learns the
+# values of BIF itself (the initial residual is near zero) before the actor
+# follows it. Every earlier check run ended farther from BIF's closing than
+# it started.
+residual-v3-warmup:
+  <<: *sac_v2
+  description: the check run with a discount of 0.995 a step and the actor held for 50 000 steps (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3}
+  timesteps: 300000
+  override: {initial_action_scale: 0.01, gamma: 0.995, actor_warmup_steps: 50000}
+  constraint: *spec_constraint
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1

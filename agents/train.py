@@ -28,6 +28,7 @@ with a Lagrange multiplier on the cost, or one per bounded part of it
 from __future__ import annotations
 
 import argparse
+import copy
 import signal
 import sys
 import threading
@@ -121,6 +122,54 @@ def shrink_action_output(model: BaseAlgorithm, scale: float) -> None:
             if isinstance(head, torch.nn.Linear):
                 head.weight.mul_(scale)
                 head.bias.mul_(scale)
+
+
+class HoldActor(BaseCallback):
+    """Holds the actor (its target, and SAC's entropy coefficient) at their
+    initial values for the first `steps` environment steps, so that the
+    critic first learns the values of the initial policy (a residual near
+    zero: the baseline itself) instead of the actor following a critic that
+    has seen almost nothing. The algorithm still takes its actor updates;
+    they are undone before each collection of steps, so every step of the
+    hold is taken by the initial policy, and the actor's optimizer starts
+    afresh when the hold ends. The hold counts the model's steps, so a run
+    resumed within it holds to the same step."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+        self.initial: dict[str, Any] | None = None
+
+    def _held_parts(self) -> dict[str, Any]:
+        parts = {name: getattr(self.model, name, None) for name in ("actor", "actor_target", "log_ent_coef")}
+        return {name: part for name, part in parts.items() if part is not None}
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps < self.steps:
+            self.initial = {name: copy.deepcopy(part.state_dict() if hasattr(part, "state_dict") else part.detach().clone()) for name, part in self._held_parts().items()}
+
+    def _on_rollout_start(self) -> None:
+        self._restore()
+
+    def _on_training_end(self) -> None:
+        self._restore()  # a run stopped within the hold saves the initial actor
+
+    def _restore(self) -> None:
+        if self.initial is None:
+            return
+        if self.model.num_timesteps >= self.steps:
+            self.initial = None
+            self.model.actor.optimizer.state.clear()  # type: ignore[attr-defined]
+            return
+        with torch.no_grad():
+            for name, part in self._held_parts().items():
+                if hasattr(part, "load_state_dict"):
+                    part.load_state_dict(self.initial[name])
+                else:
+                    part.copy_(self.initial[name])
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class RecordProgress(BaseCallback):
@@ -347,6 +396,11 @@ def training_callbacks(run: Run, args: argparse.Namespace, started: float) -> li
                 save_vecnormalize=True,
             )
         )
+    warmup = int(record.hyperparams.get("actor_warmup_steps", 0))
+    if warmup:
+        if not hasattr(run.model, "actor"):
+            raise AgentError(f"actor_warmup_steps needs an actor-critic algorithm with an actor (sac, td3), not {record.algo}")
+        callbacks.append(HoldActor(warmup))
     for penalty, constraint in zip(run.penalties, recorded_constraints(record.constraint)):
         callbacks.append(AdaptMultiplier(penalty, constraint))
     if args.eval_freq:

@@ -112,6 +112,24 @@ def test_resume_continues_the_step_count_and_the_replay_buffer(tmp_path: Path) -
     assert result.returncode == 2 and "not below --timesteps 300" in result.stderr
 
 
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_a_held_actor_keeps_its_initial_weights_and_learns_after_the_hold(tmp_path: Path, algo: str) -> None:
+    from agents.train import new_run, parser
+
+    def actor_change(warmup: int) -> float:
+        run = tmp_path / f"{algo}{warmup}"
+        trained = train(train_args(algo, run, 300, f"actor_warmup_steps={warmup}"))
+        fresh = new_run(parser().parse_args(train_args(algo, tmp_path / f"fresh{algo}{warmup}", 300)), [])
+        before, after = fresh.model.actor.state_dict(), trained.model.actor.state_dict()
+        change = max(float((after[k] - before[k]).abs().max()) for k in before)
+        if algo == "sac":
+            change = max(change, abs(float(trained.model.log_ent_coef.detach()) - float(fresh.model.log_ent_coef.detach())))
+        return change
+
+    assert actor_change(1000) == 0.0  # held through the whole run, updates taken and undone
+    assert actor_change(150) > 1e-4  # released: the actor learns
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_ctrl_c_or_sigterm_saves_the_current_model(tmp_path: Path, sig: signal.Signals) -> None:
     run = tmp_path / "run"
