@@ -34,7 +34,8 @@ CASES = ((1200.0, 12.0), (1200.0, 8.0), (120.0, 12.0))
 CYCLES = 4
 #: The -v3 benchmark's check runs (the residual-v3, residual-v3-parts,
 #: residual-v3-horizon and residual-v3-nominal configurations, one seed,
-#: 400 000 steps): their models selected on validation and their last ones.
+#: 400 000 steps; residual-v3-warmup, 300 000): their models selected on
+#: validation and their last ones.
 CHECK_RUNS = Path(__file__).resolve().parent / "results" / "v3-check"
 CHECK_POLICIES = (
     ("residual-v3, selected (60 000 steps)", CHECK_RUNS / "residual-v3" / "policy.safetensors"),
@@ -45,6 +46,8 @@ CHECK_POLICIES = (
     ("residual-v3-horizon, last (400 000 steps)", CHECK_RUNS / "residual-v3-horizon" / "final.safetensors"),
     ("residual-v3-nominal, selected (360 000 steps)", CHECK_RUNS / "residual-v3-nominal" / "policy.safetensors"),
     ("residual-v3-nominal, last (400 000 steps)", CHECK_RUNS / "residual-v3-nominal" / "final.safetensors"),
+    ("residual-v3-warmup, selected (300 000 steps)", CHECK_RUNS / "residual-v3-warmup" / "policy.safetensors"),
+    ("residual-v3-warmup, last (300 000 steps)", CHECK_RUNS / "residual-v3-warmup" / "final.safetensors"),
 )
 CHECK_NOISE_SEEDS = (0, 1, 2)
 

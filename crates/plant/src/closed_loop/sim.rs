@@ -358,7 +358,7 @@ impl<C: Controller> ClosedLoop<C> {
         } else {
             None
         };
-        let reference = cycle.spec.sample(cycle.crank_angle(t_end)).lift;
+        let reference = cycle.sample(t_end).lift;
         self.cycle.observe(t_end, self.state.lift, reference, command, landing);
         Ok(TickReport {
             time: t_end,

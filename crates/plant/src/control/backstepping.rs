@@ -403,7 +403,7 @@ impl Backstepping {
         let a = obs.acceleration;
 
         // Tuned reference x_1d' (eqs. 18-20); the feedback tracks it (docs/physics.md).
-        let x1d = schedule.sample_advanced(t, self.delay_deg());
+        let x1d = schedule.sample_advanced(&cycle, t, self.delay_deg());
 
         // Step 1, eqs. (24)-(36).
         let k1 = g.k1;
@@ -449,7 +449,7 @@ impl Backstepping {
         if self.config.seat_logic
             && self.seat.armed(
                 t,
-                at_rest(&x1d) && at_rest(&schedule.sample(t)),
+                at_rest(&x1d) && at_rest(&cycle.sample(t)),
                 obs.lift,
                 obs.velocity,
                 self.config.seat_creep_time,

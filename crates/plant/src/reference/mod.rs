@@ -146,6 +146,13 @@ impl CycleAt {
     pub fn crank_angle(&self, t: f64) -> f64 {
         (t - self.start) * deg_per_second(self.spec.rpm)
     }
+
+    /// The untuned reference at time `t` of this cycle: what
+    /// [`LiftSchedule::sample`] gives where `t` lies in it.
+    #[inline]
+    pub fn sample(&self, t: f64) -> RefSample {
+        self.spec.sample(self.crank_angle(t))
+    }
 }
 
 /// A sequence of engine cycles; after the last listed cycle the last one
@@ -273,17 +280,18 @@ impl LiftSchedule {
     /// The untuned reference x_1d and its derivatives at time `t`.
     #[inline]
     pub fn sample(&self, t: f64) -> RefSample {
-        let cycle = self.cycle_at(t);
-        cycle.spec.sample(cycle.crank_angle(t))
+        self.cycle_at(t).sample(t)
     }
 
     /// The tuned reference x_1d'(t) = x_1d(t + tau / (6 rpm)) of eqs. (18)-(20):
     /// the sample shift k_tau = k_r tau with k_r = sr / (6 rpm), taken here as
     /// the exact time shift it stands for, so no rounding to whole samples.
+    /// `now` is the cycle of `t` ([`cycle_at`](Self::cycle_at)), whose
+    /// engine speed converts the shift; a caller that has it already saves
+    /// the lookup.
     #[inline]
-    pub fn sample_advanced(&self, t: f64, tau_deg: f64) -> RefSample {
-        let rpm = self.cycle_at(t).spec.rpm;
-        self.sample(t + tau_deg / deg_per_second(rpm))
+    pub fn sample_advanced(&self, now: &CycleAt, t: f64, tau_deg: f64) -> RefSample {
+        self.sample(t + tau_deg / deg_per_second(now.spec.rpm))
     }
 }
 
@@ -360,7 +368,7 @@ mod tests {
         assert_eq!(c.spec, slow);
         // Advancing by tau deg CA equals sampling tau deg later.
         let t = 0.01;
-        let advanced = schedule.sample_advanced(t, 10.0);
+        let advanced = schedule.sample_advanced(&schedule.cycle_at(t), t, 10.0);
         assert_eq!(advanced, schedule.sample(t + 10.0 / 7200.0));
     }
 

@@ -141,8 +141,8 @@ pub(super) fn write(
     let dt = sim.params().control_period();
     let t = if sim.ticks() == 0 { 0.0 } else { sim.time() - dt };
     let schedule = sim.schedule();
-    let now = schedule.sample(t);
     let cycle = schedule.cycle_at(t);
+    let now = cycle.sample(t);
     let crank_deg = cycle.crank_angle(t);
     let phase = crank_deg.to_radians() / 2.0; // 720 deg CA -> one turn
     let r = *readings;
