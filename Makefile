@@ -24,7 +24,9 @@ demo:
 # Regenerates agents/results/report.{json,md} and its figures from the shipped agents: the -v2
 # configurations with all their seeds (agents/results/v2, trained by `make sweep`) and the
 # residual-scale run, then the -v1 and the -v0 agents, each in a section of their own on their
-# own plant. Its measured time on 2 cores: docs/agents-results.md, "Compute".
+# own plant. Each agent acts from its exported policy.safetensors, whole episodes in Rust
+# (--native; the torch models give the same tables to within the closed loop's sensitivity to
+# an action's last bits). Its measured time on 2 cores: docs/agents-results.md, "Compute".
 report: develop
 	$(PY) -m agents.evaluate --agent residual=agents/results/v2/residual --agent gains=agents/results/v2/gains \
 		--agent residual-ilc=agents/results/v2/residual-ilc --agent residual-scale2=agents/results/v2-scale/residual-scale2 \
@@ -32,7 +34,7 @@ report: develop
 		--agent residual-ilc-v1=agents/results/v1/residual-ilc-v1 \
 		--agent residual-v0=agents/results/residual --agent gains-v0=agents/results/gains \
 		--agent residual-seating1-v0=agents/results/residual-seating1 --agent residual-scale5-v0=agents/results/residual-scale5 \
-		--output agents/results
+		--native --output agents/results
 
 # Trains the shipped -v2 set: 3 configurations x 3 seeds as Ray Tune trials, 2 at a time on
 # 2 cores, then the residual at twice the scale (seed 0); the measured time of each run and

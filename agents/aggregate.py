@@ -54,17 +54,27 @@ def interval_estimates(matrix: np.ndarray, seed: int) -> dict[str, float]:
     if matrix.size == 0:
         nan = float("nan")
         return dict.fromkeys(("mean", "mean_low", "mean_high", "iqm", "iqm_low", "iqm_high"), nan)
+    # rliable draws its resamples from numpy's global generator
+    # (StratifiedBootstrap.update_indices calls np.random.choice) whatever
+    # random_state says, so the intervals would depend on what drew from it
+    # before (torch, SB3, an earlier row); the global state is seeded here
+    # and given back afterwards.
+    global_state = np.random.get_state()
+    np.random.seed(seed)
     with warnings.catch_warnings():
         # arch warns that the RandomState rliable hands it will be replaced by a Generator.
         warnings.simplefilter("ignore", FutureWarning)
-        points, intervals = rly.get_interval_estimates(
-            {"x": matrix},
-            mean_and_iqm,
-            task_bootstrap=True,
-            reps=REPS,
-            confidence_interval_size=CONFIDENCE,
-            random_state=np.random.RandomState(seed),
-        )
+        try:
+            points, intervals = rly.get_interval_estimates(
+                {"x": matrix},
+                mean_and_iqm,
+                task_bootstrap=True,
+                reps=REPS,
+                confidence_interval_size=CONFIDENCE,
+                random_state=np.random.RandomState(seed),
+            )
+        finally:
+            np.random.set_state(global_state)
     (mean, iqm), ((mean_low, iqm_low), (mean_high, iqm_high)) = points["x"], intervals["x"]
     return {
         "mean": float(mean),

@@ -240,6 +240,19 @@ def test_episode_scores_skip_the_first_cycle_and_weight_by_duration() -> None:
     assert np.isnan(score([cycle(1200, 1.0)], True, "lift_error").rms_error_mm)
 
 
+def test_report_intervals_depend_on_their_seed_alone_and_leave_numpys_global_state() -> None:
+    # rliable resamples from numpy's global generator; a row's interval must
+    # not depend on what drew from it before (torch, SB3, another row).
+    scores = np.random.default_rng(1).uniform(0.3, 1.0, size=(2, 21))
+    first = aggregate.interval_estimates(scores, seed=0)
+    np.random.seed(123)
+    np.random.rand(1000)
+    before = np.random.get_state()[1].copy()
+    assert aggregate.interval_estimates(scores, seed=0) == first
+    assert np.array_equal(np.random.get_state()[1], before)
+    assert aggregate.interval_estimates(scores, seed=1) != first
+
+
 def test_report_rows_intervals_and_paired_ratios() -> None:
     rng = np.random.default_rng(1)
     results = [EpisodeResult(1.0, float(v), 0.1, 0.0, 5.0, False, None) for v in rng.uniform(0.5, 1.5, 40)]
