@@ -144,6 +144,34 @@ residual-v3-warmup:
   override: {initial_action_scale: 0.01, gamma: 0.995, actor_warmup_steps: 50000}
   constraint: *spec_constraint
 
+# The check run with a smaller residual authority: residual-v3-horizon with
+# a residual of 1 = 0.25 valve units (the id's scale is 1), so that the
+# actor's exploration and its errors near the seat move the valve less than
+# the seat logic's own drain opening (0.3 valve units).
+residual-v3-small:
+  <<: *sac_v2
+  description: the check run with a discount of 0.995 a step and a residual of 1 = 0.25 valve units (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3, residual_scale: 0.25}
+  timesteps: 300000
+  override: {initial_action_scale: 0.01, gamma: 0.995}
+  constraint: *spec_constraint
+
+# The check run with the residual held near zero by the reward's effort term:
+# residual-v3-horizon with an effort weight of 0.3 per residual^2 a step
+# (-v3's is 0.01), so that a residual of 1 costs more a step (0.3) than BIF's
+# whole tracking term at 12 mm (about 0.2) and the actor leaves BIF's command
+# only where the critic sees it pay. The -v3 landing and closing weights
+# are restated because reward_weights replaces the id's mapping.
+residual-v3-effort:
+  <<: *sac_v2
+  description: the check run with a discount of 0.995 a step and an effort weight of 0.3 (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3, reward_weights: {landing: 100.0, closing: 5.0, effort: 0.3}}
+  timesteps: 300000
+  override: {initial_action_scale: 0.01, gamma: 0.995}
+  constraint: *spec_constraint
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1

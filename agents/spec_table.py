@@ -34,8 +34,9 @@ CASES = ((1200.0, 12.0), (1200.0, 8.0), (120.0, 12.0))
 CYCLES = 4
 #: The -v3 benchmark's check runs (the residual-v3, residual-v3-parts,
 #: residual-v3-horizon and residual-v3-nominal configurations, one seed,
-#: 400 000 steps; residual-v3-warmup, 300 000): their models selected on
-#: validation and their last ones.
+#: 400 000 steps; residual-v3-warmup, residual-v3-small and
+#: residual-v3-effort, 300 000): their models selected on validation and
+#: their last ones.
 CHECK_RUNS = Path(__file__).resolve().parent / "results" / "v3-check"
 CHECK_POLICIES = (
     ("residual-v3, selected (60 000 steps)", CHECK_RUNS / "residual-v3" / "policy.safetensors"),
@@ -48,6 +49,10 @@ CHECK_POLICIES = (
     ("residual-v3-nominal, last (400 000 steps)", CHECK_RUNS / "residual-v3-nominal" / "final.safetensors"),
     ("residual-v3-warmup, selected (300 000 steps)", CHECK_RUNS / "residual-v3-warmup" / "policy.safetensors"),
     ("residual-v3-warmup, last (300 000 steps)", CHECK_RUNS / "residual-v3-warmup" / "final.safetensors"),
+    ("residual-v3-small, selected (140 000 steps)", CHECK_RUNS / "residual-v3-small" / "policy.safetensors"),
+    ("residual-v3-small, last (300 000 steps)", CHECK_RUNS / "residual-v3-small" / "final.safetensors"),
+    ("residual-v3-effort, selected (160 000 steps)", CHECK_RUNS / "residual-v3-effort" / "policy.safetensors"),
+    ("residual-v3-effort, last (300 000 steps)", CHECK_RUNS / "residual-v3-effort" / "final.safetensors"),
 )
 CHECK_NOISE_SEEDS = (0, 1, 2)
 
@@ -105,9 +110,12 @@ CHECK_ENV_ID = "fvvha_gym/ValveLift-v3"
 def case_return(policy: Path | None, rpm: float, lift_mm: float, noise_seeds: Sequence[int]) -> dict[str, float]:
     """The mean undiscounted -v3 return per scored cycle (the first left out,
     as in :func:`case_row`) of one controller on one case, with its terms:
-    the policy, or BIF (a residual of 0), stepping `CHECK_ENV_ID`."""
+    the policy, or BIF (a residual of 0), stepping `CHECK_ENV_ID` with the
+    policy's task arguments but the id's own reward weights (a run trained on
+    other weights is scored on the -v3 reward all the same)."""
     native = fvvha_gym.NativePolicy(policy) if policy is not None else None
-    kwargs = {**(native.task_kwargs() if native is not None else {}), "engine_speed_rpm": rpm, "lift_mm": lift_mm, "cycles": CYCLES}
+    task = {key: value for key, value in (native.task_kwargs() if native is not None else {}).items() if key != "reward_weights"}
+    kwargs = {**task, "engine_speed_rpm": rpm, "lift_mm": lift_mm, "cycles": CYCLES}
     sums = dict.fromkeys(RETURN_TERMS, 0.0)
     scored = 0
     residual_zero = np.zeros(1, np.float32)  # BIF: the residual id's one action entry at 0
