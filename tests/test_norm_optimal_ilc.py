@@ -3,6 +3,7 @@ its settings checked by name, and learning the headroom above BIF."""
 
 from __future__ import annotations
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -21,11 +22,18 @@ def scored_rms_mm(result: fvvha_gym.Simulation, scored: int = 3) -> float:
         ({"kind": "norm-optimal", "knots": 1}, "ilc_law.knots"),
         ({"kind": "norm-optimal", "learning_step": 0.0}, "ilc_law.learning_step"),
         ({"kind": "norm-optimal", "effort_weight": -1.0}, "ilc_law.effort_weight"),
+        ({"kind": "norm-optimal", "effort_weight": float("nan")}, "ilc_law.effort_weight"),
+        ({"kind": "p-type", "landing_weight": float("inf")}, "ilc_law.landing_weight"),
     ],
 )
 def test_a_bad_setting_of_the_law_is_refused_by_name(law: dict[str, object], field: str) -> None:
     with pytest.raises(fvvha_gym.InvalidInputError) as raised:
         fvvha_gym.simulate("bif+ilc", cycles=1, ilc_law=law, **SETUP)
+    assert raised.value.field == field
+    # The environments refuse it as they are made, with the range (a NaN
+    # must not reach the resolved configuration, which crosses into Python).
+    with pytest.raises(fvvha_gym.InvalidInputError, match="must be") as raised:
+        gymnasium.make(fvvha_gym.DEFAULT_ENV_ID, baseline="bif+ilc", ilc_law=law)
     assert raised.value.field == field
 
 
