@@ -172,6 +172,18 @@ residual-v3-effort:
   override: {initial_action_scale: 0.01, gamma: 0.995}
   constraint: *spec_constraint
 
+# Both of the last two: a residual of 1 = 0.25 valve units (the soft landings
+# of residual-v3-small) and the effort weight of residual-v3-effort (its
+# on-time closing), 0.3 per residual^2 a step, i.e. 4.8 per valve unit^2.
+residual-v3-small-effort:
+  <<: *sac_v2
+  description: the check run with a discount of 0.995 a step, a residual of 1 = 0.25 valve units and an effort weight of 0.3 (-v3)
+  env: fvvha_gym/ValveLiftRandomized-v3
+  env_kwargs: {nominal_share: 0.3, residual_scale: 0.25, reward_weights: {landing: 100.0, closing: 5.0, effort: 0.3}}
+  timesteps: 300000
+  override: {initial_action_scale: 0.01, gamma: 0.995}
+  constraint: *spec_constraint
+
 # The -v1 configurations: 30 % nominal episodes, the evaluation's sensor
 # noise, landings weighted 100 per (m/s)^2, no constraint.
 _common_v1: &common_v1

@@ -35,8 +35,8 @@ CYCLES = 4
 #: The -v3 benchmark's check runs (the residual-v3, residual-v3-parts,
 #: residual-v3-horizon and residual-v3-nominal configurations, one seed,
 #: 400 000 steps; residual-v3-warmup, residual-v3-small and
-#: residual-v3-effort, 300 000): their models selected on validation and
-#: their last ones.
+#: residual-v3-effort, 300 000; residual-v3-small-effort, seeds 0 and 1,
+#: 300 000): their models selected on validation and their last ones.
 CHECK_RUNS = Path(__file__).resolve().parent / "results" / "v3-check"
 CHECK_POLICIES = (
     ("residual-v3, selected (60 000 steps)", CHECK_RUNS / "residual-v3" / "policy.safetensors"),
@@ -53,6 +53,10 @@ CHECK_POLICIES = (
     ("residual-v3-small, last (300 000 steps)", CHECK_RUNS / "residual-v3-small" / "final.safetensors"),
     ("residual-v3-effort, selected (160 000 steps)", CHECK_RUNS / "residual-v3-effort" / "policy.safetensors"),
     ("residual-v3-effort, last (300 000 steps)", CHECK_RUNS / "residual-v3-effort" / "final.safetensors"),
+    ("residual-v3-small-effort seed 0, selected (300 000 steps)", CHECK_RUNS / "residual-v3-small-effort" / "seed0" / "policy.safetensors"),
+    ("residual-v3-small-effort seed 0, last (300 000 steps)", CHECK_RUNS / "residual-v3-small-effort" / "seed0" / "final.safetensors"),
+    ("residual-v3-small-effort seed 1, selected (300 000 steps)", CHECK_RUNS / "residual-v3-small-effort" / "seed1" / "policy.safetensors"),
+    ("residual-v3-small-effort seed 1, last (300 000 steps)", CHECK_RUNS / "residual-v3-small-effort" / "seed1" / "final.safetensors"),
 )
 CHECK_NOISE_SEEDS = (0, 1, 2)
 
