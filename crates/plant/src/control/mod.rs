@@ -116,6 +116,13 @@ impl ControllerOptions {
         *self == Self::default()
     }
 
+    /// The estimator's and the learning law's settings, each in its range,
+    /// named in errors (the learning law's even where no BIF+ILC uses it).
+    pub fn validate(&self) -> Result<()> {
+        self.estimator.validate()?;
+        self.ilc_law.validate()
+    }
+
     fn backstepping(self, config: BacksteppingConfig) -> BacksteppingConfig {
         BacksteppingConfig { estimator: self.estimator, seat_logic: self.seat_logic, ..config }
     }

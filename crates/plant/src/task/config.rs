@@ -258,10 +258,9 @@ impl TaskConfig {
         }
         self.sensors.validate()?;
         self.gains.validate()?;
-        self.controller_options.estimator.validate()?;
-        // Checked here, not only when a BIF+ILC loop is built: a resolved
-        // configuration crosses into Python, where a NaN could not survive.
-        self.controller_options.ilc_law.validate()?;
+        // The learning law too, not only when a BIF+ILC loop is built: a
+        // resolved configuration crosses into Python, where a NaN could not survive.
+        self.controller_options.validate()?;
         let nominal = self.nominal_params()?;
         for (name, &[low, high]) in &self.randomize {
             if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high) {
